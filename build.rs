@@ -1,0 +1,313 @@
+//! Generates modelDescription.xml and the Rust value-reference table from the one declarative
+//! source `modelDescription/variables.txt`, and fails the build on an inconsistent table.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+include!("src/fmi2/log_categories.rs");
+
+const SOURCE: &str = "modelDescription/variables.txt";
+
+/// Units the table may use: (name, SI base-unit exponents kg m s rad, display unit, factor).
+const UNITS: &[(&str, [i32; 4], Option<(&str, f64)>)] = &[
+    ("1", [0, 0, 0, 0], None),
+    ("m", [0, 1, 0, 0], Some(("mm", 1000.0))),
+    ("m/s", [0, 1, -1, 0], None),
+    ("Pa", [1, -1, -2, 0], Some(("bar", 1e-5))),
+    ("m3/s", [0, 3, -1, 0], Some(("L/min", 60000.0))),
+    ("N", [1, 1, -2, 0], None),
+    ("kg", [1, 0, 0, 0], None),
+    ("m2", [0, 2, 0, 0], None),
+    ("m3", [0, 3, 0, 0], None),
+    ("rad/s", [0, 0, -1, 1], None),
+    ("kg/m3", [1, -3, 0, 0], None),
+    ("m2/s", [0, 2, -1, 0], None),
+    ("N.s/m", [1, 0, -1, 0], None),
+    ("m3/(s.Pa)", [-1, 4, 1, 0], None),
+];
+
+struct Var {
+    vr: usize,
+    name: String,
+    causality: String,
+    variability: String,
+    unit: String,
+    start: Option<String>,
+    min: Option<(String, bool)>,
+    max: Option<String>,
+    description: String,
+}
+
+fn fail(line: usize, msg: &str) -> ! {
+    panic!("{SOURCE}:{line}: {msg}");
+}
+
+fn number(line: usize, field: &str, text: &str) -> f64 {
+    text.parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite())
+        .unwrap_or_else(|| fail(line, &format!("{field} '{text}' is not a finite number")))
+}
+
+fn xml_escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// FNV-1a, 64 bit, from a given offset basis: stable across toolchains, unlike std's hashers.
+fn fnv1a(bytes: &[u8], basis: u64) -> u64 {
+    bytes.iter().fold(basis, |h, &b| (h ^ b as u64).wrapping_mul(0x100000001b3))
+}
+
+fn rust_const(name: &str) -> String {
+    name.chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c.to_ascii_uppercase() } else { '_' })
+        .collect()
+}
+
+fn main() {
+    println!("cargo:rerun-if-changed={SOURCE}");
+    println!("cargo:rerun-if-changed=src/fmi2/log_categories.rs");
+    let text = std::fs::read_to_string(SOURCE).expect("read the variable table");
+    let mut keys = std::collections::BTreeMap::new();
+    let mut vars: Vec<Var> = Vec::new();
+    for (i, raw) in text.lines().enumerate() {
+        let line = i + 1;
+        let l = raw.trim();
+        if l.is_empty() || l.starts_with('#') {
+            continue;
+        }
+        if !l.contains('|') {
+            let (k, v) = l.split_once('=').unwrap_or_else(|| fail(line, "expected key = value"));
+            keys.insert(k.trim().to_string(), v.trim().to_string());
+            continue;
+        }
+        let f: Vec<&str> = l.split('|').map(str::trim).collect();
+        if f.len() != 9 {
+            fail(line, &format!("expected 9 fields, found {}", f.len()));
+        }
+        let vr: usize = f[0].parse().unwrap_or_else(|_| fail(line, "bad value reference"));
+        if vr != vars.len() {
+            fail(line, &format!("value reference {vr} out of order: expected {}", vars.len()));
+        }
+        let name = f[1].to_string();
+        if vars.iter().any(|v| v.name == name) {
+            fail(line, &format!("duplicate variable name {name}"));
+        }
+        let ok_name = name.split('.').all(|p| {
+            p.chars().next().is_some_and(|c| c.is_ascii_alphabetic())
+                && p.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+        });
+        if !ok_name {
+            fail(line, &format!("name {name} breaks the structured naming convention"));
+        }
+        let (causality, variability) = (f[2].to_string(), f[3].to_string());
+        match (causality.as_str(), variability.as_str()) {
+            ("input", "continuous") | ("output", "continuous") => {}
+            ("parameter", "fixed") | ("parameter", "tunable") => {}
+            (c, v) => fail(line, &format!("unsupported causality/variability {c}/{v}")),
+        }
+        let unit = f[4].to_string();
+        if !UNITS.iter().any(|u| u.0 == unit) {
+            fail(line, &format!("unit {unit} is not declared in build.rs UNITS"));
+        }
+        let start = (!f[5].is_empty()).then(|| f[5].to_string());
+        if (causality == "output") == start.is_some() {
+            fail(line, "outputs are calculated (no start); inputs and parameters need one");
+        }
+        let min = (!f[6].is_empty()).then(|| match f[6].strip_prefix('(') {
+            Some(m) => (m.to_string(), true),
+            None => (f[6].to_string(), false),
+        });
+        let max = (!f[7].is_empty()).then(|| f[7].to_string());
+        if let Some(s) = &start {
+            let s = number(line, "start", s);
+            if let Some((m, excl)) = &min {
+                let m = number(line, "min", m);
+                if s < m || (*excl && s == m) {
+                    fail(line, "start below min");
+                }
+            }
+            if let Some(m) = &max {
+                if s > number(line, "max", m) {
+                    fail(line, "start above max");
+                }
+            }
+        }
+        vars.push(Var {
+            vr,
+            name,
+            causality,
+            variability,
+            unit,
+            start,
+            min,
+            max,
+            description: f[8].to_string(),
+        });
+    }
+    let key = |k: &str| keys.get(k).cloned().unwrap_or_else(|| fail(0, &format!("missing key {k}")));
+    let (model_name, model_id, description) = (key("modelName"), key("modelIdentifier"), key("description"));
+    let de: Vec<String> = key("defaultExperiment").split_whitespace().map(String::from).collect();
+    if de.len() != 4 {
+        fail(0, "defaultExperiment = start stop tolerance stepSize");
+    }
+
+    let mut seed = text.clone();
+    seed.push_str(env!("CARGO_PKG_VERSION"));
+    for (n, _) in LOG_CATEGORIES {
+        seed.push_str(n);
+    }
+    let (h1, h2) = (fnv1a(seed.as_bytes(), 0xcbf29ce484222325), fnv1a(seed.as_bytes(), 0x84222325cbf29ce4));
+    let guid = format!(
+        "{{{:08x}-{:04x}-{:04x}-{:04x}-{:012x}}}",
+        h1 >> 32,
+        (h1 >> 16) & 0xffff,
+        h1 & 0xffff,
+        h2 >> 48,
+        h2 & 0xffff_ffff_ffff
+    );
+
+    // modelDescription.xml, in the element order of fmi2ModelDescription.xsd.
+    let mut x = String::new();
+    let _ = writeln!(x, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
+    let _ = writeln!(
+        x,
+        r#"<fmiModelDescription fmiVersion="2.0" modelName="{}" guid="{guid}" description="{}" generationTool="{} {}" variableNamingConvention="structured" numberOfEventIndicators="0">"#,
+        xml_escape(&model_name),
+        xml_escape(&description),
+        env!("CARGO_PKG_NAME"),
+        env!("CARGO_PKG_VERSION")
+    );
+    let _ = writeln!(
+        x,
+        r#"  <CoSimulation modelIdentifier="{model_id}" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>"#
+    );
+    let _ = writeln!(x, "  <UnitDefinitions>");
+    for (name, e, display) in UNITS {
+        let mut base = String::new();
+        for (exp, n) in e.iter().zip(["kg", "m", "s", "rad"]) {
+            if *exp != 0 {
+                let _ = write!(base, r#" {n}="{exp}""#);
+            }
+        }
+        let _ = writeln!(x, r#"    <Unit name="{}">"#, xml_escape(name));
+        let _ = writeln!(x, r#"      <BaseUnit{base}/>"#);
+        if let Some((d, factor)) = display {
+            let _ = writeln!(x, r#"      <DisplayUnit name="{}" factor="{factor:?}"/>"#, xml_escape(d));
+        }
+        let _ = writeln!(x, "    </Unit>");
+    }
+    let _ = writeln!(x, "  </UnitDefinitions>");
+    let _ = writeln!(x, "  <LogCategories>");
+    for (n, d) in LOG_CATEGORIES {
+        let _ = writeln!(x, r#"    <Category name="{n}" description="{}"/>"#, xml_escape(d));
+    }
+    let _ = writeln!(x, "  </LogCategories>");
+    let _ = writeln!(
+        x,
+        r#"  <DefaultExperiment startTime="{}" stopTime="{}" tolerance="{}" stepSize="{}"/>"#,
+        de[0], de[1], de[2], de[3]
+    );
+    let _ = writeln!(x, "  <ModelVariables>");
+    for v in &vars {
+        let initial = match v.causality.as_str() {
+            "output" => r#" initial="calculated""#,
+            "parameter" => r#" initial="exact""#,
+            _ => "",
+        };
+        let _ = writeln!(
+            x,
+            r#"    <ScalarVariable name="{}" valueReference="{}" causality="{}" variability="{}"{initial} description="{}">"#,
+            v.name,
+            v.vr,
+            v.causality,
+            v.variability,
+            xml_escape(&v.description)
+        );
+        let mut attrs = format!(r#" unit="{}""#, xml_escape(&v.unit));
+        if let Some((_, _, Some((d, _)))) = UNITS.iter().find(|u| u.0 == v.unit) {
+            let _ = write!(attrs, r#" displayUnit="{}""#, xml_escape(d));
+        }
+        if let Some(s) = &v.start {
+            let _ = write!(attrs, r#" start="{s}""#);
+        }
+        if let Some((m, _)) = &v.min {
+            let _ = write!(attrs, r#" min="{m}""#);
+        }
+        if let Some(m) = &v.max {
+            let _ = write!(attrs, r#" max="{m}""#);
+        }
+        let _ = writeln!(x, "      <Real{attrs}/>\n    </ScalarVariable>");
+    }
+    let _ = writeln!(x, "  </ModelVariables>");
+    let _ = writeln!(x, "  <ModelStructure>");
+    let outputs: Vec<usize> = vars.iter().filter(|v| v.causality == "output").map(|v| v.vr + 1).collect();
+    let _ = writeln!(x, "    <Outputs>");
+    for i in &outputs {
+        let _ = writeln!(x, r#"      <Unknown index="{i}"/>"#);
+    }
+    let _ = writeln!(x, "    </Outputs>");
+    // In co-simulation the initial unknowns are the calculated outputs (no calculated parameters).
+    let _ = writeln!(x, "    <InitialUnknowns>");
+    for i in &outputs {
+        let _ = writeln!(x, r#"      <Unknown index="{i}"/>"#);
+    }
+    let _ = writeln!(x, "    </InitialUnknowns>");
+    let _ = writeln!(x, "  </ModelStructure>");
+    let _ = writeln!(x, "</fmiModelDescription>");
+
+    // The Rust table.
+    let mut r = String::new();
+    let _ = writeln!(r, "// Generated by build.rs from {SOURCE}. Do not edit.");
+    let _ = writeln!(r, "pub const MODEL_IDENTIFIER: &str = {model_id:?};");
+    let _ = writeln!(r, "pub const INSTANTIATION_TOKEN: &str = {guid:?};");
+    let _ = writeln!(r, "pub const DEFAULT_START_TIME: f64 = {:?};", number(0, "startTime", &de[0]));
+    let _ = writeln!(r, "pub const DEFAULT_STOP_TIME: f64 = {:?};", number(0, "stopTime", &de[1]));
+    let _ = writeln!(r, "pub const DEFAULT_TOLERANCE: f64 = {:?};", number(0, "tolerance", &de[2]));
+    let _ = writeln!(r, "pub const DEFAULT_STEP_SIZE: f64 = {:?};", number(0, "stepSize", &de[3]));
+    let _ = writeln!(r, "pub const VARIABLES: &[Variable] = &[");
+    for v in &vars {
+        let causality = match v.causality.as_str() {
+            "input" => "Causality::Input",
+            "output" => "Causality::Output",
+            _ => "Causality::Parameter",
+        };
+        let variability = match v.variability.as_str() {
+            "continuous" => "Variability::Continuous",
+            "tunable" => "Variability::Tunable",
+            _ => "Variability::Fixed",
+        };
+        let start = v.start.as_deref().map_or(0.0, |s| number(0, "start", s));
+        let (min, min_exclusive) = v
+            .min
+            .as_ref()
+            .map_or((f64::NEG_INFINITY, false), |(m, e)| (number(0, "min", m), *e));
+        let max = v.max.as_deref().map_or(f64::INFINITY, |m| number(0, "max", m));
+        let _ = writeln!(
+            r,
+            "    Variable {{ vr: {}, name: {:?}, causality: {causality}, variability: {variability}, unit: {:?}, start: {start:?}, min: {}, min_exclusive: {min_exclusive}, max: {} }},",
+            v.vr,
+            v.name,
+            v.unit,
+            if min.is_finite() { format!("{min:?}") } else { "f64::NEG_INFINITY".into() },
+            if max.is_finite() { format!("{max:?}") } else { "f64::INFINITY".into() },
+        );
+    }
+    let _ = writeln!(r, "];");
+    let _ = writeln!(r, "/// Value references, one constant per variable ([`VARIABLES`] index = value reference).");
+    let _ = writeln!(r, "pub mod vr {{");
+    for v in &vars {
+        let _ = writeln!(r, "    /// `{}` [{}]: {}", v.name, v.unit, v.description.replace('[', "(").replace(']', ")"));
+        let _ = writeln!(r, "    pub const {}: usize = {};", rust_const(&v.name), v.vr);
+    }
+    let _ = writeln!(r, "}}");
+    let _ = writeln!(r, "/// modelDescription.xml generated from the same table.");
+    let _ = writeln!(r, "pub const MODEL_DESCRIPTION_XML: &str = include_str!(concat!(env!(\"OUT_DIR\"), \"/modelDescription.xml\"));");
+
+    let out = std::env::var("OUT_DIR").expect("OUT_DIR");
+    std::fs::write(Path::new(&out).join("modelDescription.xml"), x).expect("write XML");
+    std::fs::write(Path::new(&out).join("variables.rs"), r).expect("write table");
+}

@@ -1,0 +1,52 @@
+//! Piston friction: Tustin/Stribeck law (seed 000 eq. 2.1e) while sliding, and the
+//! set-valued static friction of a stuck piston (seed 003 eq. 3,3: −F_s ≤ F ≤ F_s at ẏ = 0).
+
+#[derive(Clone, Copy, Debug)]
+pub struct Friction {
+    /// Static (breakaway) friction F0 [N].
+    pub f_s: f64,
+    /// Coulomb friction F_c ≤ F_s [N].
+    pub f_c: f64,
+    /// Stribeck velocity v_s [m/s].
+    pub v_s: f64,
+    /// Viscous coefficient α_v [N·s/m].
+    pub b: f64,
+}
+
+impl Friction {
+    /// True when there is a friction discontinuity at v = 0 (and so stick-slip).
+    pub fn has_stiction(&self) -> bool {
+        self.f_s > 0.0 || self.f_c > 0.0
+    }
+
+    /// Sliding friction [N] opposing motion in direction `dir` (±1; the sign of v except at
+    /// the instant of breakaway, where v = 0): F = dir (F_c + (F_s − F_c) e^{−(v/v_s)²}) + b v.
+    pub fn sliding(&self, v: f64, dir: f64) -> f64 {
+        let r = v / self.v_s;
+        dir * (self.f_c + (self.f_s - self.f_c) * (-r * r).exp()) + self.b * v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn c4_tustin_friction() {
+        let f = Friction { f_s: 400.0, f_c: 250.0, v_s: 0.02, b: 2000.0 };
+        // F(0+) = F0, odd in v.
+        assert_eq!(f.sliding(0.0, 1.0), 400.0);
+        for v in [1e-4, 0.01, 0.3] {
+            assert_eq!(f.sliding(-v, -1.0), -f.sliding(v, 1.0));
+        }
+        // F(v_s) = F_c + (F0 − F_c)/e + α_v v_s.
+        let e = std::f64::consts::E;
+        assert!((f.sliding(0.02, 1.0) - (250.0 + 150.0 / e + 2000.0 * 0.02)).abs() < 1e-9);
+        // v ≫ v_s: F → F_c + α_v v.
+        assert!((f.sliding(1.0, 1.0) - (250.0 + 2000.0)).abs() < 1e-9);
+        // Stribeck dip with small viscous friction: decreasing between 0 and ~v_s.
+        let dry = Friction { b: 10.0, ..f };
+        assert!(dry.sliding(0.01, 1.0) < dry.sliding(0.001, 1.0));
+        assert!(dry.sliding(0.02, 1.0) < dry.sliding(0.01, 1.0));
+    }
+}

@@ -1,0 +1,9 @@
+//! One physical part per file: parameters, units, equations with their seed numbers, as
+//! pure functions. Nothing here knows FMI or the integrator.
+
+pub mod chamber;
+pub mod friction;
+pub mod orifice;
+pub mod piston;
+pub mod spool_dynamics;
+pub mod spool_valve;

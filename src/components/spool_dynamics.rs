@@ -1,0 +1,73 @@
+//! Spool position dynamics: a second-order lag on the command with stroke saturation (the
+//! servovalve datasheet model; Hopsan's and OpenHydraulics' "omega, zeta" spool).
+
+/// Natural frequency ω [rad/s], damping ratio ζ [1], stroke limit x_max [m].
+#[derive(Clone, Copy, Debug)]
+pub struct SpoolDynamics {
+    pub omega: f64,
+    pub zeta: f64,
+    pub x_max: f64,
+}
+
+impl SpoolDynamics {
+    /// Commanded position [m] for a normalised command u ∈ [−1, 1].
+    pub fn reference(&self, u: f64) -> f64 {
+        u * self.x_max
+    }
+
+    /// Free spool acceleration [m/s²]: ẍ = ω² (x_ref − x) − 2 ζ ω ẋ.
+    pub fn acceleration(&self, x_ref: f64, x: f64, v: f64) -> f64 {
+        self.omega * self.omega * (x_ref - x) - 2.0 * self.zeta * self.omega * v
+    }
+}
+
+/// The spool against its stroke limits (an inelastic stop, like Hopsan's limited
+/// second-order spool, but located exactly as an event).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum SpoolMode {
+    Free = 0,
+    AtMax = 1,
+    AtMin = 2,
+}
+
+impl SpoolMode {
+    pub fn from_u8(v: u8) -> Option<Self> {
+        [SpoolMode::Free, SpoolMode::AtMax, SpoolMode::AtMin].into_iter().find(|m| *m as u8 == v)
+    }
+}
+
+impl SpoolDynamics {
+    /// Event functions of `mode`: the mode is left when one of them becomes positive.
+    pub fn events(&self, mode: SpoolMode, x: f64, x_ref: f64, g: &mut impl FnMut(f64)) {
+        match mode {
+            SpoolMode::Free => {
+                g(x - self.x_max);
+                g(-self.x_max - x);
+            }
+            // Held at the limit while the free acceleration points outward.
+            SpoolMode::AtMax => g(self.x_max - x_ref),
+            SpoolMode::AtMin => g(x_ref + self.x_max),
+        }
+    }
+
+    /// Applies the switching rules at (x, v) until the mode is consistent.
+    pub fn settle(&self, mut mode: SpoolMode, x: &mut f64, v: &mut f64, x_ref: f64) -> SpoolMode {
+        for _ in 0..3 {
+            let next = match mode {
+                SpoolMode::Free if *x > self.x_max => SpoolMode::AtMax,
+                SpoolMode::Free if *x < -self.x_max => SpoolMode::AtMin,
+                SpoolMode::AtMax if x_ref < self.x_max => SpoolMode::Free,
+                SpoolMode::AtMin if x_ref > -self.x_max => SpoolMode::Free,
+                m => return m,
+            };
+            if next == SpoolMode::AtMax {
+                (*x, *v) = (self.x_max, 0.0);
+            } else if next == SpoolMode::AtMin {
+                (*x, *v) = (-self.x_max, 0.0);
+            }
+            mode = next;
+        }
+        mode
+    }
+}

@@ -1,0 +1,517 @@
+//! One FMU instance: the FMI 2.0 co-simulation state machine, variable access by value
+//! reference, logging and FMU state, for any [`Model`]. Safe code only; `ffi.rs` calls in.
+
+use super::state_blob::{Reader, Writer};
+use super::{Causality, Model, Status, Variability, LOG_CATEGORIES};
+
+/// The states of the FMI 2.0 co-simulation state machine, as bits for call masks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Phase {
+    Instantiated = 1,
+    InitializationMode = 2,
+    StepComplete = 4,
+    StepFailed = 8,
+    Terminated = 16,
+    Error = 32,
+}
+
+impl Phase {
+    fn from_u8(v: u8) -> Option<Phase> {
+        [
+            Phase::Instantiated,
+            Phase::InitializationMode,
+            Phase::StepComplete,
+            Phase::StepFailed,
+            Phase::Terminated,
+            Phase::Error,
+        ]
+        .into_iter()
+        .find(|p| *p as u8 == v)
+    }
+}
+
+/// Masks of the phases in which each group of functions may be called (FMI 2.0 §4.2.4).
+pub mod allowed {
+    use super::Phase::*;
+    const fn m(p: super::Phase) -> u8 {
+        p as u8
+    }
+    pub const ANY: u8 = 0xff;
+    pub const SETUP: u8 = m(Instantiated);
+    pub const ENTER_INIT: u8 = m(Instantiated);
+    pub const EXIT_INIT: u8 = m(InitializationMode);
+    pub const SET: u8 = m(Instantiated) | m(InitializationMode) | m(StepComplete);
+    pub const GET: u8 = m(InitializationMode) | m(StepComplete) | m(StepFailed) | m(Terminated) | m(Error);
+    pub const STATE: u8 = m(Instantiated) | GET;
+    pub const DO_STEP: u8 = m(StepComplete);
+    pub const TERMINATE: u8 = m(StepComplete) | m(StepFailed);
+    pub const STATUS: u8 = m(StepComplete) | m(StepFailed) | m(Terminated) | m(Error);
+}
+
+/// Receives every log line: (status, category, message).
+pub type LogSink = Box<dyn Fn(Status, &str, &str) + Send>;
+
+/// A decoded, checked FMU state.
+pub struct Snapshot<M> {
+    phase: Phase,
+    start_time: f64,
+    stop_time: Option<f64>,
+    tolerance: Option<f64>,
+    time: f64,
+    terminated: bool,
+    outputs_stale: bool,
+    reals: Vec<f64>,
+    model: Option<M>,
+}
+
+pub struct Instance<M: Model> {
+    log_sink: Option<LogSink>,
+    logging_on: bool,
+    /// Per category of [`LOG_CATEGORIES`]: enabled by fmi2SetDebugLogging.
+    categories: Vec<bool>,
+    pub phase: Phase,
+    reals: Vec<f64>,
+    model: Option<M>,
+    start_time: f64,
+    stop_time: Option<f64>,
+    tolerance: Option<f64>,
+    /// The communication point the master is at.
+    time: f64,
+    terminated: bool,
+    /// Outputs in `reals` are stale (parameters changed in initialization mode).
+    outputs_stale: bool,
+    /// Directory of the FMU's resources, decoded from the URI given at instantiation.
+    pub resource_dir: Option<String>,
+}
+
+fn start_values<M: Model>() -> Vec<f64> {
+    M::VARIABLES.iter().map(|v| v.start).collect()
+}
+
+/// Relative closeness of two communication points: float noise such as 1/60 s steps summed
+/// by the master must not be mistaken for a skipped or repeated step.
+pub fn is_close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1e-3)
+}
+
+/// Decodes a `file:` resource URI (`file:///p`, `file:/p`, `file://localhost/p`, `%xx`).
+pub fn decode_file_uri(uri: &str) -> Option<String> {
+    let rest = uri.strip_prefix("file:")?;
+    let path = if let Some(r) = rest.strip_prefix("//") {
+        let slash = r.find('/')?;
+        let host = &r[..slash];
+        if !(host.is_empty() || host.eq_ignore_ascii_case("localhost")) {
+            return None;
+        }
+        &r[slash..]
+    } else {
+        rest
+    };
+    let bytes = path.as_bytes();
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        if bytes[i] == b'%' && i + 2 < bytes.len() {
+            let hex = std::str::from_utf8(&bytes[i + 1..i + 3]).ok()?;
+            out.push(u8::from_str_radix(hex, 16).ok()?);
+            i += 3;
+        } else {
+            out.push(bytes[i]);
+            i += 1;
+        }
+    }
+    String::from_utf8(out).ok()
+}
+
+impl<M: Model> Instance<M> {
+    /// fmi2Instantiate's checks: the token must be this model's.
+    pub fn new(
+        token: &str,
+        resource_uri: Option<&str>,
+        log_sink: Option<LogSink>,
+        logging_on: bool,
+    ) -> Result<Self, (Option<LogSink>, String)> {
+        if token != M::INSTANTIATION_TOKEN {
+            return Err((
+                log_sink,
+                format!(
+                    "fmi2Instantiate: GUID {token} does not match this FMU's {}; the modelDescription.xml and the binary come from different builds",
+                    M::INSTANTIATION_TOKEN
+                ),
+            ));
+        }
+        let inst = Instance {
+            log_sink,
+            logging_on,
+            categories: vec![true; LOG_CATEGORIES.len()],
+            phase: Phase::Instantiated,
+            reals: start_values::<M>(),
+            model: None,
+            start_time: 0.0,
+            stop_time: None,
+            tolerance: None,
+            time: 0.0,
+            terminated: false,
+            outputs_stale: true,
+            resource_dir: resource_uri.and_then(decode_file_uri),
+        };
+        if let (Some(uri), None) = (resource_uri, &inst.resource_dir) {
+            inst.log(Status::Warning, "logStatusWarning", &format!("resource location {uri} is not a local file URI; resources are not used by this model"));
+        }
+        Ok(inst)
+    }
+
+    fn category_on(&self, category: &str) -> bool {
+        LOG_CATEGORIES
+            .iter()
+            .position(|(n, _)| *n == category)
+            .is_none_or(|i| self.categories[i])
+    }
+
+    /// Errors and warnings reach the master whatever the debug-logging switch says (they are
+    /// not debug output); informational lines need logging on and their category enabled.
+    pub fn log(&self, status: Status, category: &str, message: &str) {
+        let Some(sink) = &self.log_sink else { return };
+        let wanted = if status == Status::Ok {
+            self.logging_on && self.category_on(category)
+        } else {
+            self.category_on(category)
+        };
+        if wanted {
+            sink(status, category, message);
+        }
+    }
+
+    pub fn error(&self, message: &str) -> Status {
+        self.log(Status::Error, "logStatusError", message);
+        Status::Error
+    }
+
+    /// The state-mask check every function starts with.
+    pub fn check_phase(&self, function: &str, mask: u8) -> Result<(), Status> {
+        if self.phase as u8 & mask == 0 {
+            return Err(self.error(&format!(
+                "{function}: illegal call sequence: not allowed in state {:?}",
+                self.phase
+            )));
+        }
+        Ok(())
+    }
+
+    pub fn set_debug_logging(&mut self, on: bool, categories: &[String]) -> Status {
+        self.logging_on = on;
+        if categories.is_empty() {
+            self.categories.iter_mut().for_each(|c| *c = on);
+            return Status::Ok;
+        }
+        for c in categories {
+            match LOG_CATEGORIES.iter().position(|(n, _)| n == c) {
+                Some(i) => self.categories[i] = on,
+                None => {
+                    let known: Vec<&str> = LOG_CATEGORIES.iter().map(|c| c.0).collect();
+                    return self.error(&format!(
+                        "fmi2SetDebugLogging: unknown log category {c:?}; known: {}",
+                        known.join(", ")
+                    ));
+                }
+            }
+        }
+        Status::Ok
+    }
+
+    pub fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Status {
+        if let Err(s) = self.check_phase("fmi2SetupExperiment", allowed::SETUP) {
+            return s;
+        }
+        if let Some(t) = tolerance {
+            if !(t.is_finite() && t > 0.0 && t < 1.0) {
+                return self.error(&format!("fmi2SetupExperiment: tolerance = {t} must lie in (0, 1)"));
+            }
+        }
+        if !start.is_finite() {
+            return self.error(&format!("fmi2SetupExperiment: startTime = {start} is not finite"));
+        }
+        if let Some(s) = stop {
+            if !(s.is_finite() && s >= start) {
+                return self.error(&format!("fmi2SetupExperiment: stopTime = {s} must be finite and not before startTime = {start}"));
+            }
+        }
+        self.tolerance = tolerance;
+        self.start_time = start;
+        self.stop_time = stop;
+        self.time = start;
+        Status::Ok
+    }
+
+    pub fn enter_initialization_mode(&mut self) -> Status {
+        if let Err(s) = self.check_phase("fmi2EnterInitializationMode", allowed::ENTER_INIT) {
+            return s;
+        }
+        self.phase = Phase::InitializationMode;
+        self.outputs_stale = true;
+        Status::Ok
+    }
+
+    fn build_model(&self) -> Result<M, String> {
+        let tol = self.tolerance.unwrap_or(M::DEFAULT_TOLERANCE);
+        M::initialize(&self.reals, self.start_time, tol)
+    }
+
+    pub fn exit_initialization_mode(&mut self) -> Status {
+        if let Err(s) = self.check_phase("fmi2ExitInitializationMode", allowed::EXIT_INIT) {
+            return s;
+        }
+        match self.build_model() {
+            Ok(model) => {
+                model.outputs(&mut self.reals);
+                self.model = Some(model);
+                self.outputs_stale = false;
+                self.time = self.start_time;
+                self.terminated = false;
+                self.phase = Phase::StepComplete;
+                Status::Ok
+            }
+            // Stay in initialization mode: the master may correct the parameters and retry.
+            Err(e) => self.error(&format!("fmi2ExitInitializationMode: {e}")),
+        }
+    }
+
+    pub fn terminate(&mut self) -> Status {
+        if let Err(s) = self.check_phase("fmi2Terminate", allowed::TERMINATE) {
+            return s;
+        }
+        self.phase = Phase::Terminated;
+        Status::Ok
+    }
+
+    pub fn reset(&mut self) -> Status {
+        self.phase = Phase::Instantiated;
+        self.reals = start_values::<M>();
+        self.model = None;
+        self.start_time = 0.0;
+        self.stop_time = None;
+        self.tolerance = None;
+        self.time = 0.0;
+        self.terminated = false;
+        self.outputs_stale = true;
+        Status::Ok
+    }
+
+    fn unknown_vr(&self, function: &str, kind: &str, vr: u32) -> Status {
+        self.error(&format!("{function}: no {kind} variable has value reference {vr}"))
+    }
+
+    pub fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Status {
+        if let Err(s) = self.check_phase("fmi2GetReal", allowed::GET) {
+            return s;
+        }
+        if self.outputs_stale && vrs.iter().any(|&vr| self.is_output(vr)) {
+            match self.build_model() {
+                Ok(m) => {
+                    m.outputs(&mut self.reals);
+                    self.outputs_stale = false;
+                }
+                Err(e) => return self.error(&format!("fmi2GetReal: outputs cannot be computed: {e}")),
+            }
+        }
+        for (&vr, out) in vrs.iter().zip(values.iter_mut()) {
+            match self.reals.get(vr as usize) {
+                Some(&v) => *out = v,
+                None => return self.unknown_vr("fmi2GetReal", "Real", vr),
+            }
+        }
+        Status::Ok
+    }
+
+    fn is_output(&self, vr: u32) -> bool {
+        M::VARIABLES.get(vr as usize).is_some_and(|v| v.causality == Causality::Output)
+    }
+
+    /// All values are checked before any is applied: a refused call changes nothing.
+    pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Status {
+        if let Err(s) = self.check_phase("fmi2SetReal", allowed::SET) {
+            return s;
+        }
+        let initializing = matches!(self.phase, Phase::Instantiated | Phase::InitializationMode);
+        for (&vr, &value) in vrs.iter().zip(values) {
+            let Some(var) = M::VARIABLES.get(vr as usize) else {
+                return self.unknown_vr("fmi2SetReal", "Real", vr);
+            };
+            let settable = match var.causality {
+                Causality::Output => false,
+                Causality::Input => true,
+                Causality::Parameter => initializing || var.variability == Variability::Tunable,
+            };
+            if !settable {
+                let why = if var.causality == Causality::Output {
+                    "it is an output".to_string()
+                } else {
+                    format!("it is a fixed parameter and the instance is in state {:?}", self.phase)
+                };
+                return self.error(&format!("fmi2SetReal: {} (vr {vr}) cannot be set: {why}", var.name));
+            }
+            if let Err(e) = var.check(value) {
+                return self.error(&format!("fmi2SetReal: refused {e}; nothing was set"));
+            }
+        }
+        for (&vr, &value) in vrs.iter().zip(values) {
+            self.reals[vr as usize] = value;
+        }
+        if initializing {
+            self.outputs_stale = true;
+        }
+        Status::Ok
+    }
+
+    /// fmi2Get/SetInteger, Boolean, String: this model has only Real variables, so any value
+    /// reference is unknown; an empty request is fine.
+    pub fn no_such_variables(&self, function: &str, kind: &str, vrs: &[u32], mask: u8) -> Status {
+        if let Err(s) = self.check_phase(function, mask) {
+            return s;
+        }
+        match vrs.first() {
+            Some(&vr) => self.unknown_vr(function, kind, vr),
+            None => Status::Ok,
+        }
+    }
+
+    pub fn do_step(&mut self, t: f64, h: f64) -> Status {
+        if let Err(s) = self.check_phase("fmi2DoStep", allowed::DO_STEP) {
+            return s;
+        }
+        if !(h.is_finite() && h > 0.0) {
+            return self.error(&format!("fmi2DoStep: communicationStepSize = {h} must be positive and finite"));
+        }
+        if !t.is_finite() || !is_close(t, self.time) {
+            return self.error(&format!(
+                "fmi2DoStep: currentCommunicationPoint = {t} s does not match the FMU time {} s",
+                self.time
+            ));
+        }
+        let t_end = t + h;
+        if let Some(stop) = self.stop_time {
+            if t_end > stop && !is_close(t_end, stop) {
+                return self.error(&format!("fmi2DoStep: step to {t_end} s goes past stopTime = {stop} s"));
+            }
+        }
+        let Some(model) = self.model.as_mut() else {
+            return self.error("fmi2DoStep: no model (internal error)");
+        };
+        let want_events = self.log_sink.is_some() && self.logging_on && {
+            let i = LOG_CATEGORIES.iter().position(|c| c.0 == "logEvents");
+            i.is_none_or(|i| self.categories[i])
+        };
+        let mut lines: Vec<String> = Vec::new();
+        let mut sink = |te: f64, what: &str| lines.push(format!("t = {te:.9} s: {what}"));
+        let result = model.do_step(&self.reals, t_end, if want_events { Some(&mut sink) } else { None });
+        model.outputs(&mut self.reals);
+        let reached = model.time();
+        for l in &lines {
+            self.log(Status::Ok, "logEvents", l);
+        }
+        match result {
+            Ok(()) => {
+                self.time = t_end;
+                Status::Ok
+            }
+            Err(f) => {
+                self.time = reached;
+                self.terminated = true;
+                self.phase = Phase::StepFailed;
+                self.log(
+                    Status::Discard,
+                    "logStatusDiscard",
+                    &format!("fmi2DoStep: step from {t} s to {t_end} s stopped at {reached} s: {}; the simulation cannot continue (fmi2Terminated = true)", f.0),
+                );
+                Status::Discard
+            }
+        }
+    }
+
+    pub fn last_successful_time(&self) -> f64 {
+        self.time
+    }
+
+    pub fn terminated(&self) -> bool {
+        self.terminated
+    }
+
+    /// The whole instance (phase, experiment, variables, model state) as a checked blob.
+    pub fn save_state(&self) -> Vec<u8> {
+        let mut w = Writer::default();
+        w.u8(self.phase as u8);
+        w.f64(self.start_time);
+        w.opt_f64(self.stop_time);
+        w.opt_f64(self.tolerance);
+        w.f64(self.time);
+        w.u8(self.terminated as u8);
+        w.u8(self.outputs_stale as u8);
+        w.f64s(&self.reals);
+        match &self.model {
+            Some(m) => {
+                w.u8(1);
+                m.save(&mut w);
+            }
+            None => w.u8(0),
+        }
+        w.finish(M::INSTANTIATION_TOKEN)
+    }
+
+    /// Decodes and checks a blob from [`save_state`] (of this or another instance of the same
+    /// model) without touching the instance.
+    pub fn decode_state(blob: &[u8]) -> Result<Snapshot<M>, String> {
+        let mut r = Reader::open(blob, M::INSTANTIATION_TOKEN)?;
+        let phase = Phase::from_u8(r.u8()?).ok_or("state blob holds an unknown FMI state")?;
+        let start_time = r.finite("start time")?;
+        let stop_time = r.opt_f64()?;
+        let tolerance = r.opt_f64()?;
+        let time = r.finite("time")?;
+        let terminated = r.u8()? != 0;
+        let outputs_stale = r.u8()? != 0;
+        let reals = r.f64s(M::VARIABLES.len())?;
+        for (var, &value) in M::VARIABLES.iter().zip(&reals) {
+            if var.causality == Causality::Output {
+                if !value.is_finite() {
+                    return Err(format!("state blob: output {} = {value} is not finite", var.name));
+                }
+            } else {
+                var.check(value).map_err(|e| format!("state blob: {e}"))?;
+            }
+        }
+        if stop_time.is_some_and(|s| !s.is_finite()) || tolerance.is_some_and(|t| !(t > 0.0 && t < 1.0)) {
+            return Err("state blob holds an invalid stop time or tolerance".into());
+        }
+        let model = match r.u8()? {
+            0 => None,
+            1 => {
+                let mut m = M::initialize(&reals, start_time, tolerance.unwrap_or(M::DEFAULT_TOLERANCE))
+                    .map_err(|e| format!("state blob: {e}"))?;
+                m.restore(&mut r)?;
+                Some(m)
+            }
+            _ => return Err("state blob holds an invalid model flag".into()),
+        };
+        r.end()?;
+        let needs_model = matches!(phase, Phase::StepComplete | Phase::StepFailed | Phase::Terminated);
+        if needs_model && model.is_none() {
+            return Err(format!("state blob in state {phase:?} carries no model state"));
+        }
+        Ok(Snapshot { phase, start_time, stop_time, tolerance, time, terminated, outputs_stale, reals, model })
+    }
+
+    /// Restores a blob from [`save_state`]; on any error the instance is left unchanged.
+    pub fn restore_state(&mut self, blob: &[u8]) -> Result<(), String> {
+        let s = Self::decode_state(blob)?;
+        self.phase = s.phase;
+        self.start_time = s.start_time;
+        self.stop_time = s.stop_time;
+        self.tolerance = s.tolerance;
+        self.time = s.time;
+        self.terminated = s.terminated;
+        self.outputs_stale = s.outputs_stale;
+        self.reals = s.reals;
+        self.model = s.model;
+        Ok(())
+    }
+}

@@ -1,0 +1,96 @@
+//! The model's parameters, read from the variable values and checked against each other
+//! (each value is already within its own min/max when it gets here).
+
+use super::variables::vr;
+use crate::components::chamber::Fluid;
+use crate::components::friction::Friction;
+use crate::components::orifice::Orifice;
+use crate::components::piston::Piston;
+use crate::components::spool_dynamics::SpoolDynamics;
+use crate::components::spool_valve::SpoolValve;
+
+#[derive(Clone, Copy, Debug)]
+pub struct Params {
+    pub valve: SpoolValve,
+    pub spool: SpoolDynamics,
+    pub piston: Piston,
+    pub fluid: Fluid,
+    /// Piston areas [m²]: cap side A, rod side B.
+    pub a_a: f64,
+    pub a_b: f64,
+    /// Chamber volumes at their smallest [m³].
+    pub v_a0: f64,
+    pub v_b0: f64,
+    /// Internal leakage coefficient [m³/(s·Pa)].
+    pub c_leak: f64,
+    pub y_start: f64,
+    pub p_a_start: f64,
+    pub p_b_start: f64,
+}
+
+impl Params {
+    pub fn from_values(r: &[f64]) -> Result<Self, String> {
+        let p = Params {
+            valve: SpoolValve {
+                w_a: r[vr::VALVE_W_A],
+                w_b: r[vr::VALVE_W_B],
+                overlap_pa: r[vr::VALVE_OVERLAP_PA],
+                overlap_at: r[vr::VALVE_OVERLAP_AT],
+                overlap_pb: r[vr::VALVE_OVERLAP_PB],
+                overlap_bt: r[vr::VALVE_OVERLAP_BT],
+                c_r: r[vr::VALVE_C_R],
+                orifice: Orifice {
+                    cd: r[vr::VALVE_CD],
+                    lambda_crit: r[vr::VALVE_LAMBDA_CRIT],
+                    rho: r[vr::FLUID_RHO],
+                    nu: r[vr::FLUID_NU],
+                },
+            },
+            spool: SpoolDynamics { omega: r[vr::VALVE_OMEGA], zeta: r[vr::VALVE_ZETA], x_max: r[vr::VALVE_X_MAX] },
+            piston: Piston {
+                mass: r[vr::LOAD_M],
+                stroke: r[vr::CYLINDER_STROKE],
+                friction: Friction {
+                    f_s: r[vr::FRICTION_F_S],
+                    f_c: r[vr::FRICTION_F_C],
+                    v_s: r[vr::FRICTION_V_S],
+                    b: r[vr::FRICTION_B],
+                },
+            },
+            fluid: Fluid { beta: r[vr::FLUID_BETA], air_fraction: r[vr::FLUID_AIR_FRACTION] },
+            a_a: r[vr::CYLINDER_A_A],
+            a_b: r[vr::CYLINDER_A_B],
+            v_a0: r[vr::CYLINDER_V_A0],
+            v_b0: r[vr::CYLINDER_V_B0],
+            c_leak: r[vr::CYLINDER_C_LEAK],
+            y_start: r[vr::CYLINDER_Y_START],
+            p_a_start: r[vr::CYLINDER_P_A_START],
+            p_b_start: r[vr::CYLINDER_P_B_START],
+        };
+        let x_max = p.spool.x_max;
+        for (name, lap) in [
+            ("valve.overlap_PA", p.valve.overlap_pa),
+            ("valve.overlap_AT", p.valve.overlap_at),
+            ("valve.overlap_PB", p.valve.overlap_pb),
+            ("valve.overlap_BT", p.valve.overlap_bt),
+        ] {
+            if lap.abs() >= x_max {
+                return Err(format!(
+                    "{name} = {lap} m must be smaller in magnitude than valve.x_max = {x_max} m (an overlap that large never opens, an underlap that large never closes)"
+                ));
+            }
+        }
+        let stroke = p.piston.stroke;
+        if p.y_start > stroke {
+            return Err(format!("cylinder.y_start = {} m lies beyond cylinder.stroke = {stroke} m", p.y_start));
+        }
+        let f = p.piston.friction;
+        if f.f_c > f.f_s {
+            return Err(format!(
+                "friction.F_c = {} N exceeds friction.F_s = {} N; the Tustin law needs Coulomb friction at most the breakaway level",
+                f.f_c, f.f_s
+            ));
+        }
+        Ok(p)
+    }
+}

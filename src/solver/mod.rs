@@ -1,0 +1,36 @@
+//! Generic numerics between the FMI layer and the model: an L-stable Rosenbrock-W integrator
+//! with error control and located mode switches, for any [`HybridSystem`]. Knows neither FMI
+//! nor hydraulics.
+
+mod linalg;
+pub mod rosenbrock;
+
+pub use rosenbrock::{Rosenbrock, Stats};
+
+/// Most event functions a mode may have.
+pub const MAX_EVENTS: usize = 8;
+
+/// A continuous system with discrete modes. Within a mode the right-hand side is smooth;
+/// the mode is left when one of its event functions becomes positive.
+pub trait HybridSystem<const N: usize> {
+    /// dx/dt in the current mode (autonomous: inputs are held over a call to `integrate`).
+    fn rhs(&self, x: &[f64; N], dx: &mut [f64; N]);
+    /// Calls `g` with each event function of the current mode at `x`; all are ≤ 0 while
+    /// the mode is consistent.
+    fn events(&self, x: &[f64; N], g: &mut dyn FnMut(f64));
+    /// Applies the switching rules at `x` (which they may project, e.g. v = 0 at a stop);
+    /// returns a description of what switched, if anything.
+    fn settle(&mut self, x: &mut [f64; N]) -> Option<String>;
+    /// False for states the physics excludes (e.g. a non-positive absolute pressure): the
+    /// step that produced it is rejected and retried smaller.
+    fn admissible(&self, x: &[f64; N]) -> bool;
+    /// Magnitude of each state, for absolute tolerances (atol_i = rtol · scale_i).
+    fn scale(&self) -> [f64; N];
+}
+
+/// The largest event value at `x` (positive once any event function has crossed zero).
+pub fn max_event<S: HybridSystem<N>, const N: usize>(sys: &S, x: &[f64; N]) -> f64 {
+    let mut worst = f64::NEG_INFINITY;
+    sys.events(x, &mut |g| worst = worst.max(g));
+    worst
+}

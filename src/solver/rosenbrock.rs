@@ -1,0 +1,354 @@
+//! ROS34PW2 (Rang & Angermann, BIT 45 (2005) 761–787): a 4-stage, order-3, L-stable,
+//! stiffly accurate Rosenbrock-W method with an embedded order-2 solution. A W-method stays
+//! accurate with an approximate Jacobian, and as a one-step method its whole state is
+//! (t, x, h): it restarts at once after an input change, an event or a restored FMU state.
+//!
+//! Mode switches: when an accepted step ends with an event function positive, the crossing is
+//! bracketed and found by the Illinois method on the step length, re-integrating from the
+//! step's start, so the switch happens on an integrated state, not on an interpolant.
+
+use super::linalg::Lu;
+use super::{max_event, HybridSystem};
+
+const GAMMA: f64 = 0.435_866_521_508_459;
+/// Stage weights α_ij (state arguments) and γ_ij (Jacobian couplings), lower triangular.
+const ALPHA: [[f64; 3]; 4] = [
+    [0.0, 0.0, 0.0],
+    [0.871_733_043_016_918, 0.0, 0.0],
+    [0.844_570_600_153_694_2, -0.112_990_642_364_841_85, 0.0],
+    [0.0, 0.0, 1.0],
+];
+const GAMMA_IJ: [[f64; 3]; 4] = [
+    [0.0, 0.0, 0.0],
+    [-0.871_733_043_016_918, 0.0, 0.0],
+    [-0.903_380_570_130_440_8, 0.054_180_672_388_095_326, 0.0],
+    [0.242_123_807_060_953_46, -1.223_250_583_904_514_7, 0.545_260_255_335_102_1],
+];
+const B: [f64; 4] = [0.242_123_807_060_953_46, -1.223_250_583_904_514_7, 1.545_260_255_335_102, GAMMA];
+const B_HAT: [f64; 4] = [0.378_109_031_458_193_7, -0.096_042_292_212_423_18, 0.5, 0.217_933_260_754_229_5];
+
+/// Counters of the work done, for benchmarks and tests.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Stats {
+    pub steps: u64,
+    pub rejected: u64,
+    pub rhs_evals: u64,
+    pub jacobians: u64,
+    pub events: u64,
+}
+
+#[derive(Clone, Debug)]
+pub struct Rosenbrock {
+    pub rtol: f64,
+    /// Step size to try next [s]; part of the FMU state so a restore continues identically.
+    pub h: f64,
+    pub h_max: f64,
+    /// Internal-step budget of one `integrate` call: bounded cost on any input.
+    pub max_steps: u64,
+    pub stats: Stats,
+}
+
+/// How an integration ended short of its target.
+#[derive(Debug)]
+pub struct IntegrationFailure {
+    pub message: String,
+}
+
+impl Rosenbrock {
+    pub fn new(rtol: f64) -> Self {
+        Rosenbrock { rtol, h: 1e-6, h_max: 1e-2, max_steps: 2_000_000, stats: Stats::default() }
+    }
+
+    fn jacobian<S: HybridSystem<N>, const N: usize>(
+        &mut self,
+        sys: &S,
+        x: &[f64; N],
+        f0: &[f64; N],
+        scale: &[f64; N],
+    ) -> [[f64; N]; N] {
+        let mut jac = [[0.0; N]; N];
+        let mut xp = *x;
+        let mut fp = [0.0; N];
+        for j in 0..N {
+            let d = 1.5e-8 * x[j].abs().max(scale[j]);
+            xp[j] = x[j] + d;
+            sys.rhs(&xp, &mut fp);
+            for i in 0..N {
+                jac[i][j] = (fp[i] - f0[i]) / d;
+            }
+            xp[j] = x[j];
+        }
+        self.stats.jacobians += 1;
+        self.stats.rhs_evals += N as u64;
+        jac
+    }
+
+    /// One step of size h from x (f0 = f(x)); returns the new state and the scaled error
+    /// norm, or None when the Newton matrix is singular.
+    fn step<S: HybridSystem<N>, const N: usize>(
+        &mut self,
+        sys: &S,
+        x: &[f64; N],
+        f0: &[f64; N],
+        jac: &[[f64; N]; N],
+        h: f64,
+        scale: &[f64; N],
+    ) -> Option<([f64; N], f64)> {
+        let mut w = [[0.0; N]; N];
+        for i in 0..N {
+            for j in 0..N {
+                w[i][j] = -h * GAMMA * jac[i][j];
+            }
+            w[i][i] += 1.0;
+        }
+        let lu = Lu::factor(w)?;
+        let mut k = [[0.0; N]; 4];
+        for s in 0..4 {
+            let mut rhs = [0.0; N];
+            if s == 0 {
+                rhs = *f0;
+            } else {
+                let mut xs = *x;
+                let mut coupling = [0.0; N];
+                for j in 0..s {
+                    for i in 0..N {
+                        xs[i] += ALPHA[s][j] * k[j][i];
+                        coupling[i] += GAMMA_IJ[s][j] * k[j][i];
+                    }
+                }
+                sys.rhs(&xs, &mut rhs);
+                self.stats.rhs_evals += 1;
+                for i in 0..N {
+                    rhs[i] += (0..N).map(|j| jac[i][j] * coupling[j]).sum::<f64>();
+                }
+            }
+            for r in rhs.iter_mut() {
+                *r *= h;
+            }
+            lu.solve(&mut rhs);
+            k[s] = rhs;
+        }
+        let mut xn = *x;
+        let mut err = 0.0;
+        for i in 0..N {
+            let (mut inc, mut e) = (0.0, 0.0);
+            for s in 0..4 {
+                inc += B[s] * k[s][i];
+                e += (B[s] - B_HAT[s]) * k[s][i];
+            }
+            xn[i] += inc;
+            let sc = self.rtol * (scale[i] + x[i].abs().max(xn[i].abs()));
+            err += (e / sc).powi(2);
+        }
+        Some((xn, (err / N as f64).sqrt()))
+    }
+
+    /// Integrates `sys` from (t, x) to `t_end`, switching modes on the way; `log` hears of
+    /// every switch. On failure (t, x) hold the last good point.
+    pub fn integrate<S: HybridSystem<N>, const N: usize>(
+        &mut self,
+        sys: &mut S,
+        t: &mut f64,
+        x: &mut [f64; N],
+        t_end: f64,
+        log: &mut Option<&mut dyn FnMut(f64, &str)>,
+    ) -> Result<(), IntegrationFailure> {
+        let scale = sys.scale();
+        let settle = |sys: &mut S, t: f64, x: &mut [f64; N], stats: &mut Stats, log: &mut Option<&mut dyn FnMut(f64, &str)>| {
+            if let Some(what) = sys.settle(x) {
+                stats.events += 1;
+                if let Some(l) = log.as_mut() {
+                    l(t, &what);
+                }
+            }
+        };
+        settle(sys, *t, x, &mut self.stats, log);
+        let mut f0 = [0.0; N];
+        let mut steps = 0u64;
+        let eps_t = 1e-12 * t_end.abs().max(1.0);
+        while t_end - *t > eps_t {
+            steps += 1;
+            if steps > self.max_steps {
+                return Err(IntegrationFailure {
+                    message: format!("more than {} internal steps in one communication step", self.max_steps),
+                });
+            }
+            sys.rhs(x, &mut f0);
+            self.stats.rhs_evals += 1;
+            if f0.iter().any(|v| !v.is_finite()) {
+                return Err(IntegrationFailure { message: format!("non-finite derivative at t = {t} s, state {x:?}") });
+            }
+            let jac = self.jacobian(sys, x, &f0, &scale);
+            loop {
+                let remaining = t_end - *t;
+                let mut h = self.h.min(self.h_max);
+                if h >= remaining - eps_t {
+                    h = remaining;
+                } else if h > 0.5 * remaining {
+                    h = 0.5 * remaining; // two even steps instead of a sliver at the end
+                }
+                if h < 1e-14 * t.abs().max(1.0) {
+                    return Err(IntegrationFailure { message: format!("step size underflow (h = {h:e} s) at t = {t} s") });
+                }
+                let attempt = self.step(sys, x, &f0, &jac, h, &scale);
+                let Some((xn, err)) = attempt.filter(|(xn, e)| e.is_finite() && sys.admissible(xn)) else {
+                    self.stats.rejected += 1;
+                    self.h = 0.25 * h;
+                    continue;
+                };
+                if err > 1.0 {
+                    self.stats.rejected += 1;
+                    self.h = h * (0.9 * err.powf(-1.0 / 3.0)).max(0.2);
+                    continue;
+                }
+                self.stats.steps += 1;
+                let grow = if err > 0.0 { (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 5.0) } else { 5.0 };
+                if max_event(sys, &xn) > 0.0 {
+                    let (tau, xe) = self.locate(sys, x, &f0, &jac, h, &scale);
+                    *t += tau;
+                    *x = xe;
+                    settle(sys, *t, x, &mut self.stats, log);
+                    self.h = h.max(1e-9);
+                } else {
+                    *t += h;
+                    *x = xn;
+                    self.h = h * grow;
+                }
+                break;
+            }
+        }
+        *t = t_end;
+        Ok(())
+    }
+
+    /// Finds the first zero crossing of the event functions within a step of size `h` from
+    /// `x`: returns the step length just past it and the state there (an event is positive).
+    fn locate<S: HybridSystem<N>, const N: usize>(
+        &mut self,
+        sys: &S,
+        x: &[f64; N],
+        f0: &[f64; N],
+        jac: &[[f64; N]; N],
+        h: f64,
+        scale: &[f64; N],
+    ) -> (f64, [f64; N]) {
+        let at = |tau: f64, me: &mut Self| -> Option<([f64; N], f64)> {
+            let (xn, _) = me.step(sys, x, f0, jac, tau, scale)?;
+            Some((xn, max_event(sys, &xn)))
+        };
+        let (mut lo, mut g_lo) = (0.0, max_event(sys, x).min(0.0));
+        let (mut hi, mut x_hi) = (h, at(h, self).map_or(*x, |r| r.0));
+        let mut g_hi = max_event(sys, &x_hi);
+        let mut side = 0i8;
+        // Events need the time, not the state, resolved finely: 1e-12 of the step or 1e-13 s.
+        for _ in 0..60 {
+            if hi - lo <= (1e-10 * h).max(1e-13) {
+                break;
+            }
+            let mut tau = (lo * g_hi - hi * g_lo) / (g_hi - g_lo);
+            if !(tau > lo && tau < hi) {
+                tau = 0.5 * (lo + hi);
+            }
+            let Some((xt, g)) = at(tau, self) else { break };
+            if g > 0.0 {
+                (hi, x_hi, g_hi) = (tau, xt, g);
+                if side == 1 {
+                    g_lo *= 0.5;
+                }
+                side = 1;
+            } else {
+                (lo, g_lo) = (tau, g);
+                if side == -1 {
+                    g_hi *= 0.5;
+                }
+                side = -1;
+            }
+        }
+        (hi, x_hi)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Stiff linear test problem with a known solution, and a bouncing ball for events.
+    struct Linear;
+    impl HybridSystem<2> for Linear {
+        fn rhs(&self, x: &[f64; 2], dx: &mut [f64; 2]) {
+            dx[0] = -1e4 * (x[0] - x[1]);
+            dx[1] = -x[1];
+        }
+        fn events(&self, _x: &[f64; 2], _g: &mut dyn FnMut(f64)) {}
+        fn settle(&mut self, _x: &mut [f64; 2]) -> Option<String> {
+            None
+        }
+        fn admissible(&self, _x: &[f64; 2]) -> bool {
+            true
+        }
+        fn scale(&self) -> [f64; 2] {
+            [1.0, 1.0]
+        }
+    }
+
+    #[test]
+    fn converges_at_third_order_on_a_stiff_problem() {
+        let mut errs = Vec::new();
+        for rtol in [1e-5, 1e-7, 1e-9] {
+            let mut s = Rosenbrock::new(rtol);
+            let (mut t, mut x) = (0.0, [1.0, 1.0]);
+            s.integrate(&mut Linear, &mut t, &mut x, 2.0, &mut None).unwrap();
+            errs.push((x[1] - (-2.0f64).exp()).abs());
+            assert!(s.stats.steps < 2000, "{:?}", s.stats);
+        }
+        assert!(errs[2] < errs[1] && errs[1] < errs[0], "{errs:?}");
+        assert!(errs[2] < 1e-8, "{errs:?}");
+    }
+
+    /// Falls under gravity onto a floor and stops there (inelastic), like an end stop.
+    struct Drop {
+        landed: bool,
+    }
+    impl HybridSystem<2> for Drop {
+        fn rhs(&self, x: &[f64; 2], dx: &mut [f64; 2]) {
+            if self.landed {
+                *dx = [0.0, 0.0];
+            } else {
+                *dx = [x[1], -9.81];
+            }
+        }
+        fn events(&self, x: &[f64; 2], g: &mut dyn FnMut(f64)) {
+            if !self.landed {
+                g(-x[0]);
+            }
+        }
+        fn settle(&mut self, x: &mut [f64; 2]) -> Option<String> {
+            if !self.landed && x[0] < 0.0 {
+                self.landed = true;
+                *x = [0.0, 0.0];
+                return Some("landed".into());
+            }
+            None
+        }
+        fn admissible(&self, _x: &[f64; 2]) -> bool {
+            true
+        }
+        fn scale(&self) -> [f64; 2] {
+            [1.0, 1.0]
+        }
+    }
+
+    #[test]
+    fn locates_an_impact_in_time() {
+        let mut s = Rosenbrock::new(1e-8);
+        let mut sys = Drop { landed: false };
+        let (mut t, mut x) = (0.0, [1.0, 0.0]);
+        let mut when = 0.0;
+        let mut log = |te: f64, _: &str| when = te;
+        s.integrate(&mut sys, &mut t, &mut x, 2.0, &mut Some(&mut log)).unwrap();
+        let exact = (2.0 / 9.81f64).sqrt();
+        assert!((when - exact).abs() < 1e-9, "{when} vs {exact}");
+        assert_eq!(x, [0.0, 0.0]);
+        assert_eq!(s.stats.events, 1);
+    }
+}
