@@ -58,12 +58,20 @@ fn xml_escape(s: &str) -> String {
 
 /// FNV-1a, 64 bit, from a given offset basis: stable across toolchains, unlike std's hashers.
 fn fnv1a(bytes: &[u8], basis: u64) -> u64 {
-    bytes.iter().fold(basis, |h, &b| (h ^ b as u64).wrapping_mul(0x100000001b3))
+    bytes
+        .iter()
+        .fold(basis, |h, &b| (h ^ b as u64).wrapping_mul(0x100000001b3))
 }
 
 fn rust_const(name: &str) -> String {
     name.chars()
-        .map(|c| if c.is_ascii_alphanumeric() { c.to_ascii_uppercase() } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() {
+                c.to_ascii_uppercase()
+            } else {
+                '_'
+            }
+        })
         .collect()
 }
 
@@ -80,7 +88,9 @@ fn main() {
             continue;
         }
         if !l.contains('|') {
-            let (k, v) = l.split_once('=').unwrap_or_else(|| fail(line, "expected key = value"));
+            let (k, v) = l
+                .split_once('=')
+                .unwrap_or_else(|| fail(line, "expected key = value"));
             keys.insert(k.trim().to_string(), v.trim().to_string());
             continue;
         }
@@ -88,9 +98,14 @@ fn main() {
         if f.len() != 9 {
             fail(line, &format!("expected 9 fields, found {}", f.len()));
         }
-        let vr: usize = f[0].parse().unwrap_or_else(|_| fail(line, "bad value reference"));
+        let vr: usize = f[0]
+            .parse()
+            .unwrap_or_else(|_| fail(line, "bad value reference"));
         if vr != vars.len() {
-            fail(line, &format!("value reference {vr} out of order: expected {}", vars.len()));
+            fail(
+                line,
+                &format!("value reference {vr} out of order: expected {}", vars.len()),
+            );
         }
         let name = f[1].to_string();
         if vars.iter().any(|v| v.name == name) {
@@ -101,7 +116,10 @@ fn main() {
                 && p.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
         });
         if !ok_name {
-            fail(line, &format!("name {name} breaks the structured naming convention"));
+            fail(
+                line,
+                &format!("name {name} breaks the structured naming convention"),
+            );
         }
         let (causality, variability) = (f[2].to_string(), f[3].to_string());
         match (causality.as_str(), variability.as_str()) {
@@ -111,11 +129,17 @@ fn main() {
         }
         let unit = f[4].to_string();
         if !UNITS.iter().any(|u| u.0 == unit) {
-            fail(line, &format!("unit {unit} is not declared in build.rs UNITS"));
+            fail(
+                line,
+                &format!("unit {unit} is not declared in build.rs UNITS"),
+            );
         }
         let start = (!f[5].is_empty()).then(|| f[5].to_string());
         if (causality == "output") == start.is_some() {
-            fail(line, "outputs are calculated (no start); inputs and parameters need one");
+            fail(
+                line,
+                "outputs are calculated (no start); inputs and parameters need one",
+            );
         }
         let min = (!f[6].is_empty()).then(|| match f[6].strip_prefix('(') {
             Some(m) => (m.to_string(), true),
@@ -148,9 +172,17 @@ fn main() {
             description: f[8].to_string(),
         });
     }
-    let key = |k: &str| keys.get(k).cloned().unwrap_or_else(|| fail(0, &format!("missing key {k}")));
-    let (model_name, model_id, description) = (key("modelName"), key("modelIdentifier"), key("description"));
-    let de: Vec<String> = key("defaultExperiment").split_whitespace().map(String::from).collect();
+    let key = |k: &str| {
+        keys.get(k)
+            .cloned()
+            .unwrap_or_else(|| fail(0, &format!("missing key {k}")))
+    };
+    let (model_name, model_id, description) =
+        (key("modelName"), key("modelIdentifier"), key("description"));
+    let de: Vec<String> = key("defaultExperiment")
+        .split_whitespace()
+        .map(String::from)
+        .collect();
     if de.len() != 4 {
         fail(0, "defaultExperiment = start stop tolerance stepSize");
     }
@@ -160,7 +192,10 @@ fn main() {
     for (n, _) in LOG_CATEGORIES {
         seed.push_str(n);
     }
-    let (h1, h2) = (fnv1a(seed.as_bytes(), 0xcbf29ce484222325), fnv1a(seed.as_bytes(), 0x84222325cbf29ce4));
+    let (h1, h2) = (
+        fnv1a(seed.as_bytes(), 0xcbf29ce484222325),
+        fnv1a(seed.as_bytes(), 0x84222325cbf29ce4),
+    );
     let guid = format!(
         "{{{:08x}-{:04x}-{:04x}-{:04x}-{:012x}}}",
         h1 >> 32,
@@ -196,14 +231,22 @@ fn main() {
         let _ = writeln!(x, r#"    <Unit name="{}">"#, xml_escape(name));
         let _ = writeln!(x, r#"      <BaseUnit{base}/>"#);
         if let Some((d, factor)) = display {
-            let _ = writeln!(x, r#"      <DisplayUnit name="{}" factor="{factor:?}"/>"#, xml_escape(d));
+            let _ = writeln!(
+                x,
+                r#"      <DisplayUnit name="{}" factor="{factor:?}"/>"#,
+                xml_escape(d)
+            );
         }
         let _ = writeln!(x, "    </Unit>");
     }
     let _ = writeln!(x, "  </UnitDefinitions>");
     let _ = writeln!(x, "  <LogCategories>");
     for (n, d) in LOG_CATEGORIES {
-        let _ = writeln!(x, r#"    <Category name="{n}" description="{}"/>"#, xml_escape(d));
+        let _ = writeln!(
+            x,
+            r#"    <Category name="{n}" description="{}"/>"#,
+            xml_escape(d)
+        );
     }
     let _ = writeln!(x, "  </LogCategories>");
     let _ = writeln!(
@@ -244,7 +287,11 @@ fn main() {
     }
     let _ = writeln!(x, "  </ModelVariables>");
     let _ = writeln!(x, "  <ModelStructure>");
-    let outputs: Vec<usize> = vars.iter().filter(|v| v.causality == "output").map(|v| v.vr + 1).collect();
+    let outputs: Vec<usize> = vars
+        .iter()
+        .filter(|v| v.causality == "output")
+        .map(|v| v.vr + 1)
+        .collect();
     let _ = writeln!(x, "    <Outputs>");
     for i in &outputs {
         let _ = writeln!(x, r#"      <Unknown index="{i}"/>"#);
@@ -264,10 +311,26 @@ fn main() {
     let _ = writeln!(r, "// Generated by build.rs from {SOURCE}. Do not edit.");
     let _ = writeln!(r, "pub const MODEL_IDENTIFIER: &str = {model_id:?};");
     let _ = writeln!(r, "pub const INSTANTIATION_TOKEN: &str = {guid:?};");
-    let _ = writeln!(r, "pub const DEFAULT_START_TIME: f64 = {:?};", number(0, "startTime", &de[0]));
-    let _ = writeln!(r, "pub const DEFAULT_STOP_TIME: f64 = {:?};", number(0, "stopTime", &de[1]));
-    let _ = writeln!(r, "pub const DEFAULT_TOLERANCE: f64 = {:?};", number(0, "tolerance", &de[2]));
-    let _ = writeln!(r, "pub const DEFAULT_STEP_SIZE: f64 = {:?};", number(0, "stepSize", &de[3]));
+    let _ = writeln!(
+        r,
+        "pub const DEFAULT_START_TIME: f64 = {:?};",
+        number(0, "startTime", &de[0])
+    );
+    let _ = writeln!(
+        r,
+        "pub const DEFAULT_STOP_TIME: f64 = {:?};",
+        number(0, "stopTime", &de[1])
+    );
+    let _ = writeln!(
+        r,
+        "pub const DEFAULT_TOLERANCE: f64 = {:?};",
+        number(0, "tolerance", &de[2])
+    );
+    let _ = writeln!(
+        r,
+        "pub const DEFAULT_STEP_SIZE: f64 = {:?};",
+        number(0, "stepSize", &de[3])
+    );
     let _ = writeln!(r, "pub const VARIABLES: &[Variable] = &[");
     for v in &vars {
         let causality = match v.causality.as_str() {
@@ -281,11 +344,13 @@ fn main() {
             _ => "Variability::Fixed",
         };
         let start = v.start.as_deref().map_or(0.0, |s| number(0, "start", s));
-        let (min, min_exclusive) = v
-            .min
-            .as_ref()
-            .map_or((f64::NEG_INFINITY, false), |(m, e)| (number(0, "min", m), *e));
-        let max = v.max.as_deref().map_or(f64::INFINITY, |m| number(0, "max", m));
+        let (min, min_exclusive) = v.min.as_ref().map_or((f64::NEG_INFINITY, false), |(m, e)| {
+            (number(0, "min", m), *e)
+        });
+        let max = v
+            .max
+            .as_deref()
+            .map_or(f64::INFINITY, |m| number(0, "max", m));
         let _ = writeln!(
             r,
             "    Variable {{ vr: {}, name: {:?}, causality: {causality}, variability: {variability}, unit: {:?}, start: {start:?}, min: {}, min_exclusive: {min_exclusive}, max: {} }},",
@@ -297,11 +362,25 @@ fn main() {
         );
     }
     let _ = writeln!(r, "];");
-    let _ = writeln!(r, "/// Value references, one constant per variable ([`VARIABLES`] index = value reference).");
+    let _ = writeln!(
+        r,
+        "/// Value references, one constant per variable ([`VARIABLES`] index = value reference)."
+    );
     let _ = writeln!(r, "pub mod vr {{");
     for v in &vars {
-        let _ = writeln!(r, "    /// `{}` [{}]: {}", v.name, v.unit, v.description.replace('[', "(").replace(']', ")"));
-        let _ = writeln!(r, "    pub const {}: usize = {};", rust_const(&v.name), v.vr);
+        let _ = writeln!(
+            r,
+            "    /// `{}` [{}]: {}",
+            v.name,
+            v.unit,
+            v.description.replace('[', "(").replace(']', ")")
+        );
+        let _ = writeln!(
+            r,
+            "    pub const {}: usize = {};",
+            rust_const(&v.name),
+            v.vr
+        );
     }
     let _ = writeln!(r, "}}");
     let _ = writeln!(r, "/// modelDescription.xml generated from the same table.");

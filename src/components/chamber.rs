@@ -42,7 +42,10 @@ mod tests {
     #[test]
     fn c1_blocked_piston_compressibility() {
         // dP/dt = β Q / V (eq. 2.1b with ẏ = 0), exact as the air fraction vanishes.
-        let f = Fluid { beta: 1.4e9, air_fraction: 1e-12 };
+        let f = Fluid {
+            beta: 1.4e9,
+            air_fraction: 1e-12,
+        };
         let (v, q, p) = (2e-4 + 3e-3 * 0.1, 1e-4, 10e6);
         let rate = f.pressure_rate(p, v, q);
         assert!((rate / (1.4e9 * q / v) - 1.0).abs() < 1e-9, "{rate}");
@@ -50,7 +53,10 @@ mod tests {
 
     #[test]
     fn air_softens_the_fluid_only_at_low_pressure_and_gives_a_floor() {
-        let f = Fluid { beta: 1e9, air_fraction: 1e-5 };
+        let f = Fluid {
+            beta: 1e9,
+            air_fraction: 1e-5,
+        };
         assert!((f.effective_bulk_modulus(20e6) / 1e9 - 1.0).abs() < 1e-3);
         assert!(f.effective_bulk_modulus(1e5) < 0.95e9);
         // Below sqrt(ε p0 β) ≈ 3e4 Pa the air's compressibility takes over: β_e ≈ p²/(ε p0).

@@ -33,7 +33,12 @@ mod tests {
 
     #[test]
     fn c4_tustin_friction() {
-        let f = Friction { f_s: 400.0, f_c: 250.0, v_s: 0.02, b: 2000.0 };
+        let f = Friction {
+            f_s: 400.0,
+            f_c: 250.0,
+            v_s: 0.02,
+            b: 2000.0,
+        };
         // F(0+) = F0, odd in v.
         assert_eq!(f.sliding(0.0, 1.0), 400.0);
         for v in [1e-4, 0.01, 0.3] {

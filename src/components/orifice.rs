@@ -42,7 +42,12 @@ impl Orifice {
 mod tests {
     use super::*;
 
-    const O: Orifice = Orifice { cd: 0.6, lambda_crit: 100.0, rho: 870.0, nu: 4.6e-5 };
+    const O: Orifice = Orifice {
+        cd: 0.6,
+        lambda_crit: 100.0,
+        rho: 870.0,
+        nu: 4.6e-5,
+    };
 
     #[test]
     fn turbulent_limit_is_the_square_root_law() {
@@ -61,7 +66,11 @@ mod tests {
         let g = O.laminar_conductance(a, dh);
         for dp in [1e-3, 1.0, 10.0] {
             let q = O.flow(a, dh, dp);
-            assert!((q / (g * dp) - 1.0).abs() < 1e-3, "dp {dp}: {q} vs {}", g * dp);
+            assert!(
+                (q / (g * dp) - 1.0).abs() < 1e-3,
+                "dp {dp}: {q} vs {}",
+                g * dp
+            );
             assert_eq!(O.flow(a, dh, -dp), -q);
         }
         assert_eq!(O.flow(a, dh, 0.0), 0.0);

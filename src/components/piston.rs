@@ -22,7 +22,9 @@ pub enum PistonMode {
 impl PistonMode {
     pub fn from_u8(v: u8) -> Option<Self> {
         use PistonMode::*;
-        [SlidingPos, SlidingNeg, Stuck, AtRetracted, AtExtended].into_iter().find(|m| *m as u8 == v)
+        [SlidingPos, SlidingNeg, Stuck, AtRetracted, AtExtended]
+            .into_iter()
+            .find(|m| *m as u8 == v)
     }
 
     pub fn is_sliding(self) -> bool {
@@ -70,7 +72,11 @@ impl Piston {
                 g(-y);
                 g(y - self.stroke);
                 if self.friction.has_stiction() {
-                    g(if mode == PistonMode::SlidingPos { -v } else { v });
+                    g(if mode == PistonMode::SlidingPos {
+                        -v
+                    } else {
+                        v
+                    });
                 }
             }
             PistonMode::Stuck => g(f_app.abs() - f_s),
@@ -108,11 +114,19 @@ impl Piston {
                 SlidingPos | SlidingNeg if *y > self.stroke => AtExtended,
                 SlidingPos if stiction && *v < 0.0 => {
                     *v = 0.0;
-                    if f_app < -f_s { SlidingNeg } else { Stuck }
+                    if f_app < -f_s {
+                        SlidingNeg
+                    } else {
+                        Stuck
+                    }
                 }
                 SlidingNeg if stiction && *v > 0.0 => {
                     *v = 0.0;
-                    if f_app > f_s { SlidingPos } else { Stuck }
+                    if f_app > f_s {
+                        SlidingPos
+                    } else {
+                        Stuck
+                    }
                 }
                 Stuck if f_app > f_s => SlidingPos,
                 Stuck if f_app < -f_s => SlidingNeg,
@@ -137,7 +151,16 @@ mod tests {
     use PistonMode::*;
 
     fn piston(f_s: f64) -> Piston {
-        Piston { mass: 100.0, stroke: 0.3, friction: Friction { f_s, f_c: 0.6 * f_s, v_s: 0.02, b: 100.0 } }
+        Piston {
+            mass: 100.0,
+            stroke: 0.3,
+            friction: Friction {
+                f_s,
+                f_c: 0.6 * f_s,
+                v_s: 0.02,
+                b: 100.0,
+            },
+        }
     }
 
     #[test]
@@ -166,7 +189,15 @@ mod tests {
         assert_eq!(p.settle(SlidingNeg, &mut y, &mut v, 0.0), AtRetracted);
         assert_eq!(p.initial_mode(0.0, 0.0), AtRetracted);
         // Frictionless: no stuck mode, no velocity event.
-        let free = Piston { friction: Friction { f_s: 0.0, f_c: 0.0, v_s: 1.0, b: 0.0 }, ..p };
+        let free = Piston {
+            friction: Friction {
+                f_s: 0.0,
+                f_c: 0.0,
+                v_s: 1.0,
+                b: 0.0,
+            },
+            ..p
+        };
         assert_eq!(free.initial_mode(0.1, 0.0), SlidingPos);
         let mut n = 0;
         free.events(SlidingPos, 0.1, -1.0, 0.0, &mut |_| n += 1);

@@ -33,7 +33,9 @@ pub enum SpoolMode {
 
 impl SpoolMode {
     pub fn from_u8(v: u8) -> Option<Self> {
-        [SpoolMode::Free, SpoolMode::AtMax, SpoolMode::AtMin].into_iter().find(|m| *m as u8 == v)
+        [SpoolMode::Free, SpoolMode::AtMax, SpoolMode::AtMin]
+            .into_iter()
+            .find(|m| *m as u8 == v)
     }
 }
 

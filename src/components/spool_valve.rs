@@ -52,7 +52,10 @@ impl SpoolValve {
         let q_at = self.edge_flow(self.w_a, -x_v - self.overlap_at, p_a - p_t);
         let q_pb = self.edge_flow(self.w_b, -x_v - self.overlap_pb, p_s - p_b);
         let q_bt = self.edge_flow(self.w_b, x_v - self.overlap_bt, p_b - p_t);
-        PortFlows { q_a: q_pa - q_at, q_b: q_pb - q_bt }
+        PortFlows {
+            q_a: q_pa - q_at,
+            q_b: q_pb - q_bt,
+        }
     }
 }
 
@@ -70,7 +73,12 @@ mod tests {
             overlap_bt: lap,
             c_r,
             // λ_crit tiny: fully turbulent, so the seed's constant-C_d law can be checked exactly.
-            orifice: Orifice { cd: 0.6, lambda_crit: 1e-9, rho: 870.0, nu: 4.6e-5 },
+            orifice: Orifice {
+                cd: 0.6,
+                lambda_crit: 1e-9,
+                rho: 870.0,
+                nu: 4.6e-5,
+            },
         }
     }
 
@@ -121,6 +129,9 @@ mod tests {
         let bridge = 0.5 * (ps + pt);
         let q0 = under.flows(0.0, ps, pt, bridge, bridge);
         let q_edge = under.orifice.flow(w * 1e-4, 2e-4, ps - bridge);
-        assert!(q_edge > 1e-4 && q0.q_a.abs() < 1e-12 * q_edge, "{q0:?} vs {q_edge}");
+        assert!(
+            q_edge > 1e-4 && q0.q_a.abs() < 1e-12 * q_edge,
+            "{q0:?} vs {q_edge}"
+        );
     }
 }

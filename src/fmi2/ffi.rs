@@ -17,7 +17,8 @@ pub type ValueReference = c_uint;
 pub type Boolean = c_int;
 pub type FmiString = *const c_char;
 
-pub type Logger = unsafe extern "C" fn(ComponentEnvironment, FmiString, c_int, FmiString, FmiString, ...);
+pub type Logger =
+    unsafe extern "C" fn(ComponentEnvironment, FmiString, c_int, FmiString, FmiString, ...);
 
 /// fmi2CallbackFunctions.
 #[repr(C)]
@@ -68,7 +69,14 @@ impl RawLogger {
         // SAFETY: the logger comes from the master's callback struct; "%s" keeps any '%' in
         // the message from being read as a format directive.
         unsafe {
-            (self.logger)(self.env, self.name.as_ptr(), status as c_int, cat.as_ptr(), c"%s".as_ptr(), msg.as_ptr())
+            (self.logger)(
+                self.env,
+                self.name.as_ptr(),
+                status as c_int,
+                cat.as_ptr(),
+                c"%s".as_ptr(),
+                msg.as_ptr(),
+            )
         }
     }
 }
@@ -101,7 +109,10 @@ fn with_instance(c: Component, f: impl FnOnce(&mut Instance<M>) -> Status) -> c_
         Ok(s) => s as c_int,
         Err(p) => {
             boxed.inst.phase = Phase::Error;
-            boxed.inst.error(&format!("internal error (caught panic): {}; call fmi2Reset or fmi2FreeInstance", panic_text(&*p)));
+            boxed.inst.error(&format!(
+                "internal error (caught panic): {}; call fmi2Reset or fmi2FreeInstance",
+                panic_text(&*p)
+            ));
             Status::Error as c_int
         }
     }
@@ -212,7 +223,10 @@ pub unsafe extern "C" fn fmi2Instantiate(
         };
         let sink = raw.map(|r| Box::new(move |s: Status, c: &str, m: &str| r.call(s, c, m)) as _);
         match Instance::<M>::new(guid, opt_str(resource_location), sink, logging_on != 0) {
-            Ok(inst) => Box::into_raw(Box::new(ComponentBox { magic: COMPONENT_MAGIC, inst })) as Component,
+            Ok(inst) => Box::into_raw(Box::new(ComponentBox {
+                magic: COMPONENT_MAGIC,
+                inst,
+            })) as Component,
             Err((sink, msg)) => {
                 if let Some(s) = sink {
                     s(Status::Error, "logStatusError", &msg);
@@ -247,9 +261,19 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: Component) {
 /// # Safety
 /// C ABI: `categories` holds `n` C strings.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetDebugLogging(c: Component, on: Boolean, n: usize, categories: *const FmiString) -> c_int {
+pub unsafe extern "C" fn fmi2SetDebugLogging(
+    c: Component,
+    on: Boolean,
+    n: usize,
+    categories: *const FmiString,
+) -> c_int {
     with_instance(c, |inst| {
-        let cats = non_null!(inst, "fmi2SetDebugLogging", "categories", slice(categories, n));
+        let cats = non_null!(
+            inst,
+            "fmi2SetDebugLogging",
+            "categories",
+            slice(categories, n)
+        );
         let mut names = Vec::with_capacity(cats.len());
         for &p in cats {
             match opt_str(p) {
@@ -302,7 +326,12 @@ pub extern "C" fn fmi2Reset(c: Component) -> c_int {
 /// # Safety
 /// C ABI: `vr` and `value` hold `nvr` elements.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetReal(c: Component, vr: *const ValueReference, nvr: usize, value: *mut f64) -> c_int {
+pub unsafe extern "C" fn fmi2GetReal(
+    c: Component,
+    vr: *const ValueReference,
+    nvr: usize,
+    value: *mut f64,
+) -> c_int {
     with_instance(c, |inst| {
         let vrs = non_null!(inst, "fmi2GetReal", "vr", slice(vr, nvr));
         let out = non_null!(inst, "fmi2GetReal", "value", slice_mut(value, nvr));
@@ -313,7 +342,12 @@ pub unsafe extern "C" fn fmi2GetReal(c: Component, vr: *const ValueReference, nv
 /// # Safety
 /// C ABI: `vr` and `value` hold `nvr` elements.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetReal(c: Component, vr: *const ValueReference, nvr: usize, value: *const f64) -> c_int {
+pub unsafe extern "C" fn fmi2SetReal(
+    c: Component,
+    vr: *const ValueReference,
+    nvr: usize,
+    value: *const f64,
+) -> c_int {
     with_instance(c, |inst| {
         let vrs = non_null!(inst, "fmi2SetReal", "vr", slice(vr, nvr));
         let vals = non_null!(inst, "fmi2SetReal", "value", slice(value, nvr));
@@ -326,7 +360,12 @@ macro_rules! no_variables_of_kind {
         /// # Safety
         /// C ABI: `vr` and `value` hold `nvr` elements.
         #[no_mangle]
-        pub unsafe extern "C" fn $fn(c: Component, vr: *const ValueReference, nvr: usize, value: $val) -> c_int {
+        pub unsafe extern "C" fn $fn(
+            c: Component,
+            vr: *const ValueReference,
+            nvr: usize,
+            value: $val,
+        ) -> c_int {
             with_instance(c, |inst| {
                 let vrs = non_null!(inst, $name, "vr", slice(vr, nvr));
                 if nvr > 0 && value.is_null() {
@@ -338,12 +377,48 @@ macro_rules! no_variables_of_kind {
     };
 }
 
-no_variables_of_kind!(fmi2GetInteger, "fmi2GetInteger", "Integer", allowed::GET, *mut c_int);
-no_variables_of_kind!(fmi2GetBoolean, "fmi2GetBoolean", "Boolean", allowed::GET, *mut Boolean);
-no_variables_of_kind!(fmi2GetString, "fmi2GetString", "String", allowed::GET, *mut FmiString);
-no_variables_of_kind!(fmi2SetInteger, "fmi2SetInteger", "Integer", allowed::SET, *const c_int);
-no_variables_of_kind!(fmi2SetBoolean, "fmi2SetBoolean", "Boolean", allowed::SET, *const Boolean);
-no_variables_of_kind!(fmi2SetString, "fmi2SetString", "String", allowed::SET, *const FmiString);
+no_variables_of_kind!(
+    fmi2GetInteger,
+    "fmi2GetInteger",
+    "Integer",
+    allowed::GET,
+    *mut c_int
+);
+no_variables_of_kind!(
+    fmi2GetBoolean,
+    "fmi2GetBoolean",
+    "Boolean",
+    allowed::GET,
+    *mut Boolean
+);
+no_variables_of_kind!(
+    fmi2GetString,
+    "fmi2GetString",
+    "String",
+    allowed::GET,
+    *mut FmiString
+);
+no_variables_of_kind!(
+    fmi2SetInteger,
+    "fmi2SetInteger",
+    "Integer",
+    allowed::SET,
+    *const c_int
+);
+no_variables_of_kind!(
+    fmi2SetBoolean,
+    "fmi2SetBoolean",
+    "Boolean",
+    allowed::SET,
+    *const Boolean
+);
+no_variables_of_kind!(
+    fmi2SetString,
+    "fmi2SetString",
+    "String",
+    allowed::SET,
+    *const FmiString
+);
 
 /// Resolves an FMUstate pointer made by this library.
 fn state_box<'a>(s: FmuState) -> Option<&'a mut StateBox> {
@@ -370,13 +445,20 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: Component, state: *mut FmuState) -> 
         // SAFETY: non-null out pointer from the master.
         let current = unsafe { *state };
         if current.is_null() {
-            let b = Box::new(StateBox { magic: STATE_MAGIC, blob });
+            let b = Box::new(StateBox {
+                magic: STATE_MAGIC,
+                blob,
+            });
             // SAFETY: as above.
             unsafe { *state = Box::into_raw(b) as FmuState };
         } else {
             match state_box(current) {
                 Some(b) => b.blob = blob,
-                None => return inst.error("fmi2GetFMUstate: *FMUstate is neither NULL nor a state of this FMU"),
+                None => {
+                    return inst.error(
+                        "fmi2GetFMUstate: *FMUstate is neither NULL nor a state of this FMU",
+                    )
+                }
             }
         }
         Status::Ok
@@ -428,10 +510,15 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: Component, state: *mut FmuState) ->
 /// # Safety
 /// C ABI: `size` is a valid out pointer.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: Component, state: FmuState, size: *mut usize) -> c_int {
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+    c: Component,
+    state: FmuState,
+    size: *mut usize,
+) -> c_int {
     with_instance(c, |inst| {
         let Some(b) = state_box(state) else {
-            return inst.error("fmi2SerializedFMUstateSize: FMUstate is NULL or not a state of this FMU");
+            return inst
+                .error("fmi2SerializedFMUstateSize: FMUstate is NULL or not a state of this FMU");
         };
         if size.is_null() {
             return null_arg(inst, "fmi2SerializedFMUstateSize", "size");
@@ -445,10 +532,16 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: Component, state: FmuStat
 /// # Safety
 /// C ABI: `bytes` holds `size` bytes.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SerializeFMUstate(c: Component, state: FmuState, bytes: *mut c_char, size: usize) -> c_int {
+pub unsafe extern "C" fn fmi2SerializeFMUstate(
+    c: Component,
+    state: FmuState,
+    bytes: *mut c_char,
+    size: usize,
+) -> c_int {
     with_instance(c, |inst| {
         let Some(b) = state_box(state) else {
-            return inst.error("fmi2SerializeFMUstate: FMUstate is NULL or not a state of this FMU");
+            return inst
+                .error("fmi2SerializeFMUstate: FMUstate is NULL or not a state of this FMU");
         };
         if size < b.blob.len() {
             return inst.error(&format!(
@@ -456,7 +549,12 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(c: Component, state: FmuState, by
                 b.blob.len()
             ));
         }
-        let out = non_null!(inst, "fmi2SerializeFMUstate", "serializedState", slice_mut(bytes as *mut u8, size));
+        let out = non_null!(
+            inst,
+            "fmi2SerializeFMUstate",
+            "serializedState",
+            slice_mut(bytes as *mut u8, size)
+        );
         out[..b.blob.len()].copy_from_slice(&b.blob);
         Status::Ok
     })
@@ -465,16 +563,29 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(c: Component, state: FmuState, by
 /// # Safety
 /// C ABI: `bytes` holds `size` bytes; `state` is a valid out pointer.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2DeSerializeFMUstate(c: Component, bytes: *const c_char, size: usize, state: *mut FmuState) -> c_int {
+pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+    c: Component,
+    bytes: *const c_char,
+    size: usize,
+    state: *mut FmuState,
+) -> c_int {
     with_instance(c, |inst| {
         if state.is_null() {
             return null_arg(inst, "fmi2DeSerializeFMUstate", "FMUstate");
         }
-        let blob = non_null!(inst, "fmi2DeSerializeFMUstate", "serializedState", slice(bytes as *const u8, size));
+        let blob = non_null!(
+            inst,
+            "fmi2DeSerializeFMUstate",
+            "serializedState",
+            slice(bytes as *const u8, size)
+        );
         if let Err(e) = Instance::<M>::decode_state(blob) {
             return inst.error(&format!("fmi2DeSerializeFMUstate: refused: {e}"));
         }
-        let b = Box::new(StateBox { magic: STATE_MAGIC, blob: blob.to_vec() });
+        let b = Box::new(StateBox {
+            magic: STATE_MAGIC,
+            blob: blob.to_vec(),
+        });
         // SAFETY: non-null out pointer; a state already there is the master's to free.
         unsafe { *state = Box::into_raw(b) as FmuState };
         Status::Ok
@@ -492,7 +603,9 @@ pub extern "C" fn fmi2GetDirectionalDerivative(
     _dv_unknown: *mut f64,
 ) -> c_int {
     with_instance(c, |inst| {
-        inst.error("fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative = false)")
+        inst.error(
+            "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative = false)",
+        )
     })
 }
 
@@ -504,7 +617,9 @@ pub extern "C" fn fmi2SetRealInputDerivatives(
     _order: *const c_int,
     _value: *const f64,
 ) -> c_int {
-    with_instance(c, |inst| inst.error("fmi2SetRealInputDerivatives: not supported (canInterpolateInputs = false)"))
+    with_instance(c, |inst| {
+        inst.error("fmi2SetRealInputDerivatives: not supported (canInterpolateInputs = false)")
+    })
 }
 
 #[no_mangle]
@@ -515,7 +630,9 @@ pub extern "C" fn fmi2GetRealOutputDerivatives(
     _order: *const c_int,
     _value: *mut f64,
 ) -> c_int {
-    with_instance(c, |inst| inst.error("fmi2GetRealOutputDerivatives: not supported (maxOutputDerivativeOrder = 0)"))
+    with_instance(c, |inst| {
+        inst.error("fmi2GetRealOutputDerivatives: not supported (maxOutputDerivativeOrder = 0)")
+    })
 }
 
 #[no_mangle]
@@ -525,7 +642,9 @@ pub extern "C" fn fmi2DoStep(c: Component, t: f64, h: f64, _no_set_prior: Boolea
 
 #[no_mangle]
 pub extern "C" fn fmi2CancelStep(c: Component) -> c_int {
-    with_instance(c, |inst| inst.error("fmi2CancelStep: no asynchronous step is running (fmi2DoStep never returns fmi2Pending)"))
+    with_instance(c, |inst| {
+        inst.error("fmi2CancelStep: no asynchronous step is running (fmi2DoStep never returns fmi2Pending)")
+    })
 }
 
 /// Reads a status kind into `value`, or explains why not.
@@ -543,7 +662,11 @@ fn status_query<T>(inst: &Instance<M>, function: &str, value: *mut T, answer: Op
             Status::Ok
         }
         None => {
-            inst.log(Status::Discard, "logStatusDiscard", &format!("{function}: this status kind is not provided"));
+            inst.log(
+                Status::Discard,
+                "logStatusDiscard",
+                &format!("{function}: this status kind is not provided"),
+            );
             Status::Discard
         }
     }
@@ -567,7 +690,9 @@ pub extern "C" fn fmi2GetRealStatus(c: Component, kind: c_int, value: *mut f64) 
 
 #[no_mangle]
 pub extern "C" fn fmi2GetIntegerStatus(c: Component, _kind: c_int, value: *mut c_int) -> c_int {
-    with_instance(c, |inst| status_query(inst, "fmi2GetIntegerStatus", value, None))
+    with_instance(c, |inst| {
+        status_query(inst, "fmi2GetIntegerStatus", value, None)
+    })
 }
 
 #[no_mangle]
@@ -580,5 +705,7 @@ pub extern "C" fn fmi2GetBooleanStatus(c: Component, kind: c_int, value: *mut Bo
 
 #[no_mangle]
 pub extern "C" fn fmi2GetStringStatus(c: Component, _kind: c_int, value: *mut FmiString) -> c_int {
-    with_instance(c, |inst| status_query(inst, "fmi2GetStringStatus", value, None))
+    with_instance(c, |inst| {
+        status_query(inst, "fmi2GetStringStatus", value, None)
+    })
 }

@@ -42,7 +42,8 @@ pub mod allowed {
     pub const ENTER_INIT: u8 = m(Instantiated);
     pub const EXIT_INIT: u8 = m(InitializationMode);
     pub const SET: u8 = m(Instantiated) | m(InitializationMode) | m(StepComplete);
-    pub const GET: u8 = m(InitializationMode) | m(StepComplete) | m(StepFailed) | m(Terminated) | m(Error);
+    pub const GET: u8 =
+        m(InitializationMode) | m(StepComplete) | m(StepFailed) | m(Terminated) | m(Error);
     pub const STATE: u8 = m(Instantiated) | GET;
     pub const DO_STEP: u8 = m(StepComplete);
     pub const TERMINATE: u8 = m(StepComplete) | m(StepFailed);
@@ -220,17 +221,26 @@ impl<M: Model> Instance<M> {
         Status::Ok
     }
 
-    pub fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Status {
+    pub fn setup_experiment(
+        &mut self,
+        tolerance: Option<f64>,
+        start: f64,
+        stop: Option<f64>,
+    ) -> Status {
         if let Err(s) = self.check_phase("fmi2SetupExperiment", allowed::SETUP) {
             return s;
         }
         if let Some(t) = tolerance {
             if !(t.is_finite() && t > 0.0 && t < 1.0) {
-                return self.error(&format!("fmi2SetupExperiment: tolerance = {t} must lie in (0, 1)"));
+                return self.error(&format!(
+                    "fmi2SetupExperiment: tolerance = {t} must lie in (0, 1)"
+                ));
             }
         }
         if !start.is_finite() {
-            return self.error(&format!("fmi2SetupExperiment: startTime = {start} is not finite"));
+            return self.error(&format!(
+                "fmi2SetupExperiment: startTime = {start} is not finite"
+            ));
         }
         if let Some(s) = stop {
             if !(s.is_finite() && s >= start) {
@@ -299,7 +309,9 @@ impl<M: Model> Instance<M> {
     }
 
     fn unknown_vr(&self, function: &str, kind: &str, vr: u32) -> Status {
-        self.error(&format!("{function}: no {kind} variable has value reference {vr}"))
+        self.error(&format!(
+            "{function}: no {kind} variable has value reference {vr}"
+        ))
     }
 
     pub fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Status {
@@ -312,7 +324,9 @@ impl<M: Model> Instance<M> {
                     m.outputs(&mut self.reals);
                     self.outputs_stale = false;
                 }
-                Err(e) => return self.error(&format!("fmi2GetReal: outputs cannot be computed: {e}")),
+                Err(e) => {
+                    return self.error(&format!("fmi2GetReal: outputs cannot be computed: {e}"))
+                }
             }
         }
         for (&vr, out) in vrs.iter().zip(values.iter_mut()) {
@@ -325,7 +339,9 @@ impl<M: Model> Instance<M> {
     }
 
     fn is_output(&self, vr: u32) -> bool {
-        M::VARIABLES.get(vr as usize).is_some_and(|v| v.causality == Causality::Output)
+        M::VARIABLES
+            .get(vr as usize)
+            .is_some_and(|v| v.causality == Causality::Output)
     }
 
     /// All values are checked before any is applied: a refused call changes nothing.
@@ -347,9 +363,15 @@ impl<M: Model> Instance<M> {
                 let why = if var.causality == Causality::Output {
                     "it is an output".to_string()
                 } else {
-                    format!("it is a fixed parameter and the instance is in state {:?}", self.phase)
+                    format!(
+                        "it is a fixed parameter and the instance is in state {:?}",
+                        self.phase
+                    )
                 };
-                return self.error(&format!("fmi2SetReal: {} (vr {vr}) cannot be set: {why}", var.name));
+                return self.error(&format!(
+                    "fmi2SetReal: {} (vr {vr}) cannot be set: {why}",
+                    var.name
+                ));
             }
             if let Err(e) = var.check(value) {
                 return self.error(&format!("fmi2SetReal: refused {e}; nothing was set"));
@@ -381,7 +403,9 @@ impl<M: Model> Instance<M> {
             return s;
         }
         if !(h.is_finite() && h > 0.0) {
-            return self.error(&format!("fmi2DoStep: communicationStepSize = {h} must be positive and finite"));
+            return self.error(&format!(
+                "fmi2DoStep: communicationStepSize = {h} must be positive and finite"
+            ));
         }
         if !t.is_finite() || !is_close(t, self.time) {
             return self.error(&format!(
@@ -392,7 +416,9 @@ impl<M: Model> Instance<M> {
         let t_end = t + h;
         if let Some(stop) = self.stop_time {
             if t_end > stop && !is_close(t_end, stop) {
-                return self.error(&format!("fmi2DoStep: step to {t_end} s goes past stopTime = {stop} s"));
+                return self.error(&format!(
+                    "fmi2DoStep: step to {t_end} s goes past stopTime = {stop} s"
+                ));
             }
         }
         let Some(model) = self.model.as_mut() else {
@@ -404,7 +430,11 @@ impl<M: Model> Instance<M> {
         };
         let mut lines: Vec<String> = Vec::new();
         let mut sink = |te: f64, what: &str| lines.push(format!("t = {te:.9} s: {what}"));
-        let result = model.do_step(&self.reals, t_end, if want_events { Some(&mut sink) } else { None });
+        let result = model.do_step(
+            &self.reals,
+            t_end,
+            if want_events { Some(&mut sink) } else { None },
+        );
         model.outputs(&mut self.reals);
         let reached = model.time();
         for l in &lines {
@@ -427,6 +457,11 @@ impl<M: Model> Instance<M> {
                 Status::Discard
             }
         }
+    }
+
+    /// The model, once initialized (for diagnostics such as solver statistics).
+    pub fn model(&self) -> Option<&M> {
+        self.model.as_ref()
     }
 
     pub fn last_successful_time(&self) -> f64 {
@@ -473,31 +508,55 @@ impl<M: Model> Instance<M> {
         for (var, &value) in M::VARIABLES.iter().zip(&reals) {
             if var.causality == Causality::Output {
                 if !value.is_finite() {
-                    return Err(format!("state blob: output {} = {value} is not finite", var.name));
+                    return Err(format!(
+                        "state blob: output {} = {value} is not finite",
+                        var.name
+                    ));
                 }
             } else {
                 var.check(value).map_err(|e| format!("state blob: {e}"))?;
             }
         }
-        if stop_time.is_some_and(|s| !s.is_finite()) || tolerance.is_some_and(|t| !(t > 0.0 && t < 1.0)) {
+        if stop_time.is_some_and(|s| !s.is_finite())
+            || tolerance.is_some_and(|t| !(t > 0.0 && t < 1.0))
+        {
             return Err("state blob holds an invalid stop time or tolerance".into());
         }
         let model = match r.u8()? {
             0 => None,
             1 => {
-                let mut m = M::initialize(&reals, start_time, tolerance.unwrap_or(M::DEFAULT_TOLERANCE))
-                    .map_err(|e| format!("state blob: {e}"))?;
+                let mut m = M::initialize(
+                    &reals,
+                    start_time,
+                    tolerance.unwrap_or(M::DEFAULT_TOLERANCE),
+                )
+                .map_err(|e| format!("state blob: {e}"))?;
                 m.restore(&mut r)?;
                 Some(m)
             }
             _ => return Err("state blob holds an invalid model flag".into()),
         };
         r.end()?;
-        let needs_model = matches!(phase, Phase::StepComplete | Phase::StepFailed | Phase::Terminated);
+        let needs_model = matches!(
+            phase,
+            Phase::StepComplete | Phase::StepFailed | Phase::Terminated
+        );
         if needs_model && model.is_none() {
-            return Err(format!("state blob in state {phase:?} carries no model state"));
+            return Err(format!(
+                "state blob in state {phase:?} carries no model state"
+            ));
         }
-        Ok(Snapshot { phase, start_time, stop_time, tolerance, time, terminated, outputs_stale, reals, model })
+        Ok(Snapshot {
+            phase,
+            start_time,
+            stop_time,
+            tolerance,
+            time,
+            terminated,
+            outputs_stale,
+            reals,
+            model,
+        })
     }
 
     /// Restores a blob from [`save_state`]; on any error the instance is left unchanged.

@@ -59,13 +59,22 @@ impl Variable {
             return Err(format!("{n} = {value} is not a finite number"));
         }
         if self.min_exclusive && value <= self.min {
-            return Err(format!("{n} = {value} {u} must be greater than {} {u}", self.min));
+            return Err(format!(
+                "{n} = {value} {u} must be greater than {} {u}",
+                self.min
+            ));
         }
         if value < self.min {
-            return Err(format!("{n} = {value} {u} is below its minimum {} {u}", self.min));
+            return Err(format!(
+                "{n} = {value} {u} is below its minimum {} {u}",
+                self.min
+            ));
         }
         if value > self.max {
-            return Err(format!("{n} = {value} {u} is above its maximum {} {u}", self.max));
+            return Err(format!(
+                "{n} = {value} {u} is above its maximum {} {u}",
+                self.max
+            ));
         }
         Ok(())
     }

@@ -10,9 +10,9 @@ pub const FORMAT_VERSION: u32 = 1;
 
 /// FNV-1a, 64 bit.
 pub fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes
-        .iter()
-        .fold(0xcbf29ce484222325, |h, &b| (h ^ b as u64).wrapping_mul(0x100000001b3))
+    bytes.iter().fold(0xcbf29ce484222325, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x100000001b3)
+    })
 }
 
 #[derive(Default)]
@@ -63,7 +63,10 @@ impl<'a> Reader<'a> {
     pub fn open(blob: &'a [u8], token: &str) -> Result<Self, String> {
         let head = 8 + 4 + 4;
         if blob.len() < head + 8 + 8 {
-            return Err(format!("state blob of {} bytes is too short to be one", blob.len()));
+            return Err(format!(
+                "state blob of {} bytes is too short to be one",
+                blob.len()
+            ));
         }
         if &blob[..8] != MAGIC {
             return Err("state blob does not start with the FMI2STAT magic".into());
@@ -83,7 +86,9 @@ impl<'a> Reader<'a> {
         }
         let at = head + token_len;
         let payload_len = u64::from_le_bytes(blob[at..at + 8].try_into().expect("8 bytes"));
-        let expected = (at as u64 + 8).saturating_add(payload_len).saturating_add(8);
+        let expected = (at as u64 + 8)
+            .saturating_add(payload_len)
+            .saturating_add(8);
         if expected != blob.len() as u64 {
             return Err(format!(
                 "state blob is {} bytes but its header announces {expected}",
@@ -95,7 +100,9 @@ impl<'a> Reader<'a> {
         if sum != fnv1a(&blob[..end]) {
             return Err("state blob checksum mismatch: the blob is corrupt".into());
         }
-        Ok(Reader { rest: &blob[at + 8..end] })
+        Ok(Reader {
+            rest: &blob[at + 8..end],
+        })
     }
 
     fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
@@ -110,10 +117,14 @@ impl<'a> Reader<'a> {
         Ok(self.take(1)?[0])
     }
     pub fn u32(&mut self) -> Result<u32, String> {
-        Ok(u32::from_le_bytes(self.take(4)?.try_into().expect("4 bytes")))
+        Ok(u32::from_le_bytes(
+            self.take(4)?.try_into().expect("4 bytes"),
+        ))
     }
     pub fn f64(&mut self) -> Result<f64, String> {
-        Ok(f64::from_le_bytes(self.take(8)?.try_into().expect("8 bytes")))
+        Ok(f64::from_le_bytes(
+            self.take(8)?.try_into().expect("8 bytes"),
+        ))
     }
     /// A finite f64, or an error naming `what`.
     pub fn finite(&mut self, what: &str) -> Result<f64, String> {
@@ -127,7 +138,9 @@ impl<'a> Reader<'a> {
     pub fn f64s(&mut self, expected_len: usize) -> Result<Vec<f64>, String> {
         let n = self.u32()? as usize;
         if n != expected_len {
-            return Err(format!("state blob holds {n} values where {expected_len} are expected"));
+            return Err(format!(
+                "state blob holds {n} values where {expected_len} are expected"
+            ));
         }
         (0..n).map(|_| self.f64()).collect()
     }
@@ -145,7 +158,10 @@ impl<'a> Reader<'a> {
         if self.rest.is_empty() {
             Ok(())
         } else {
-            Err(format!("state blob has {} unexpected trailing bytes", self.rest.len()))
+            Err(format!(
+                "state blob has {} unexpected trailing bytes",
+                self.rest.len()
+            ))
         }
     }
 }

@@ -35,7 +35,12 @@ pub struct Inputs {
 
 impl Inputs {
     fn from_values(r: &[f64]) -> Self {
-        Inputs { u: r[vr::U], f_ext: r[vr::F_EXT], p_s: r[vr::P_S], p_t: r[vr::P_T] }
+        Inputs {
+            u: r[vr::U],
+            f_ext: r[vr::F_EXT],
+            p_s: r[vr::P_S],
+            p_t: r[vr::P_T],
+        }
     }
 }
 
@@ -60,7 +65,11 @@ impl Dynamics {
     fn point(&self, x: &[f64; N_STATES]) -> Point {
         let i = &self.inputs;
         let f = self.p.valve.flows(x[X_V], i.p_s, i.p_t, x[P_A], x[P_B]);
-        Point { q_a: f.q_a, q_b: f.q_b, f_app: x[P_A] * self.p.a_a - x[P_B] * self.p.a_b - i.f_ext }
+        Point {
+            q_a: f.q_a,
+            q_b: f.q_b,
+            f_app: x[P_A] * self.p.a_a - x[P_B] * self.p.a_b - i.f_ext,
+        }
     }
 
     /// Applied force on the piston at `x` [N].
@@ -82,15 +91,23 @@ impl HybridSystem<N_STATES> for Dynamics {
         let pt = self.point(x);
         // Spool, second order with stroke limits.
         (dx[X_V], dx[V_V]) = match self.spool_mode {
-            SpoolMode::Free => (x[V_V], p.spool.acceleration(p.spool.reference(self.inputs.u), x[X_V], x[V_V])),
+            SpoolMode::Free => (
+                x[V_V],
+                p.spool
+                    .acceleration(p.spool.reference(self.inputs.u), x[X_V], x[V_V]),
+            ),
             _ => (0.0, 0.0),
         };
         // Chambers, eq. 2.1b,c; leakage A → B.
         let v_a = p.v_a0 + p.a_a * x[Y];
         let v_b = p.v_b0 + p.a_b * (p.piston.stroke - x[Y]);
         let q_leak = p.c_leak * (x[P_A] - x[P_B]);
-        dx[P_A] = p.fluid.pressure_rate(x[P_A], v_a, pt.q_a - p.a_a * x[V] - q_leak);
-        dx[P_B] = p.fluid.pressure_rate(x[P_B], v_b, pt.q_b + p.a_b * x[V] + q_leak);
+        dx[P_A] = p
+            .fluid
+            .pressure_rate(x[P_A], v_a, pt.q_a - p.a_a * x[V] - q_leak);
+        dx[P_B] = p
+            .fluid
+            .pressure_rate(x[P_B], v_b, pt.q_b + p.a_b * x[V] + q_leak);
         // Piston, eq. 2.1d with friction and stops.
         let (dy, dv, _) = p.piston.motion(self.piston_mode, x[V], pt.f_app);
         (dx[Y], dx[V]) = (dy, dv);
@@ -98,7 +115,11 @@ impl HybridSystem<N_STATES> for Dynamics {
 
     fn events(&self, x: &[f64; N_STATES], g: &mut dyn FnMut(f64)) {
         let x_ref = self.p.spool.reference(self.inputs.u);
-        self.p.spool.events(self.spool_mode, x[X_V], x_ref, &mut |v| g(v / self.p.spool.x_max));
+        self.p
+            .spool
+            .events(self.spool_mode, x[X_V], x_ref, &mut |v| {
+                g(v / self.p.spool.x_max)
+            });
         let f_app = self.applied_force(x);
         let piston = &self.p.piston;
         // Normalised so that the Illinois iteration sees comparable magnitudes.
@@ -108,7 +129,11 @@ impl HybridSystem<N_STATES> for Dynamics {
             PistonMode::SlidingPos | PistonMode::SlidingNeg => {
                 let mut k = 0;
                 piston.events(self.piston_mode, x[Y], x[V], f_app, &mut |v| {
-                    g(if k < 2 { v / piston.stroke } else { v / v_scale });
+                    g(if k < 2 {
+                        v / piston.stroke
+                    } else {
+                        v / v_scale
+                    });
                     k += 1;
                 })
             }
@@ -120,18 +145,27 @@ impl HybridSystem<N_STATES> for Dynamics {
         let (spool0, piston0) = (self.spool_mode, self.piston_mode);
         let x_ref = self.p.spool.reference(self.inputs.u);
         let (mut xv, mut vv) = (x[X_V], x[V_V]);
-        self.spool_mode = self.p.spool.settle(self.spool_mode, &mut xv, &mut vv, x_ref);
+        self.spool_mode = self
+            .p
+            .spool
+            .settle(self.spool_mode, &mut xv, &mut vv, x_ref);
         (x[X_V], x[V_V]) = (xv, vv);
         let f_app = self.applied_force(x);
         let (mut y, mut v) = (x[Y], x[V]);
-        self.piston_mode = self.p.piston.settle(self.piston_mode, &mut y, &mut v, f_app);
+        self.piston_mode = self
+            .p
+            .piston
+            .settle(self.piston_mode, &mut y, &mut v, f_app);
         (x[Y], x[V]) = (y, v);
         let mut what = Vec::new();
         if spool0 != self.spool_mode {
             what.push(format!("spool {spool0:?} -> {:?}", self.spool_mode));
         }
         if piston0 != self.piston_mode {
-            what.push(format!("piston {piston0:?} -> {:?} (y = {y:.6} m, F_app = {f_app:.1} N)", self.piston_mode));
+            what.push(format!(
+                "piston {piston0:?} -> {:?} (y = {y:.6} m, F_app = {f_app:.1} N)",
+                self.piston_mode
+            ));
         }
         (!what.is_empty()).then(|| what.join(", "))
     }
@@ -143,7 +177,14 @@ impl HybridSystem<N_STATES> for Dynamics {
     fn scale(&self) -> [f64; N_STATES] {
         let s = &self.p.spool;
         let p_scale = self.inputs.p_s.max(1e5);
-        [s.x_max, s.x_max * s.omega, p_scale, p_scale, self.p.piston.stroke, self.velocity_scale()]
+        [
+            s.x_max,
+            s.x_max * s.omega,
+            p_scale,
+            p_scale,
+            self.p.piston.stroke,
+            self.velocity_scale(),
+        ]
     }
 }
 
@@ -195,7 +236,12 @@ impl Model for ServoCylinder {
             piston_mode: p.piston.initial_mode(p.y_start, 0.0),
         };
         sys.settle(&mut x);
-        Ok(ServoCylinder { sys, x, t: start_time, solver: Rosenbrock::new(tolerance) })
+        Ok(ServoCylinder {
+            sys,
+            x,
+            t: start_time,
+            solver: Rosenbrock::new(tolerance),
+        })
     }
 
     fn outputs(&self, r: &mut [f64]) {
@@ -214,7 +260,12 @@ impl Model for ServoCylinder {
         self.t
     }
 
-    fn do_step(&mut self, reals: &[f64], t_end: f64, mut event: Option<&mut dyn FnMut(f64, &str)>) -> Result<(), StepFailure> {
+    fn do_step(
+        &mut self,
+        reals: &[f64],
+        t_end: f64,
+        mut event: Option<&mut dyn FnMut(f64, &str)>,
+    ) -> Result<(), StepFailure> {
         self.sys.inputs = Inputs::from_values(reals);
         self.solver
             .integrate(&mut self.sys, &mut self.t, &mut self.x, t_end, &mut event)
@@ -233,9 +284,12 @@ impl Model for ServoCylinder {
         let t = r.finite("model time")?;
         let xs = r.f64s(N_STATES)?;
         let spool = SpoolMode::from_u8(r.u8()?).ok_or("state blob holds an unknown spool mode")?;
-        let piston = PistonMode::from_u8(r.u8()?).ok_or("state blob holds an unknown piston mode")?;
+        let piston =
+            PistonMode::from_u8(r.u8()?).ok_or("state blob holds an unknown piston mode")?;
         let h = r.finite("step size")?;
-        let x: [f64; N_STATES] = xs.try_into().map_err(|_| "state blob: state vector length")?;
+        let x: [f64; N_STATES] = xs
+            .try_into()
+            .map_err(|_| "state blob: state vector length")?;
         let p = &self.sys.p;
         let bad = |what: &str| Err(format!("state blob: {what}"));
         if x.iter().any(|v| !v.is_finite()) {

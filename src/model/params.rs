@@ -46,7 +46,11 @@ impl Params {
                     nu: r[vr::FLUID_NU],
                 },
             },
-            spool: SpoolDynamics { omega: r[vr::VALVE_OMEGA], zeta: r[vr::VALVE_ZETA], x_max: r[vr::VALVE_X_MAX] },
+            spool: SpoolDynamics {
+                omega: r[vr::VALVE_OMEGA],
+                zeta: r[vr::VALVE_ZETA],
+                x_max: r[vr::VALVE_X_MAX],
+            },
             piston: Piston {
                 mass: r[vr::LOAD_M],
                 stroke: r[vr::CYLINDER_STROKE],
@@ -57,7 +61,10 @@ impl Params {
                     b: r[vr::FRICTION_B],
                 },
             },
-            fluid: Fluid { beta: r[vr::FLUID_BETA], air_fraction: r[vr::FLUID_AIR_FRACTION] },
+            fluid: Fluid {
+                beta: r[vr::FLUID_BETA],
+                air_fraction: r[vr::FLUID_AIR_FRACTION],
+            },
             a_a: r[vr::CYLINDER_A_A],
             a_b: r[vr::CYLINDER_A_B],
             v_a0: r[vr::CYLINDER_V_A0],
@@ -82,7 +89,10 @@ impl Params {
         }
         let stroke = p.piston.stroke;
         if p.y_start > stroke {
-            return Err(format!("cylinder.y_start = {} m lies beyond cylinder.stroke = {stroke} m", p.y_start));
+            return Err(format!(
+                "cylinder.y_start = {} m lies beyond cylinder.stroke = {stroke} m",
+                p.y_start
+            ));
         }
         let f = p.piston.friction;
         if f.f_c > f.f_s {

@@ -22,10 +22,24 @@ const GAMMA_IJ: [[f64; 3]; 4] = [
     [0.0, 0.0, 0.0],
     [-0.871_733_043_016_918, 0.0, 0.0],
     [-0.903_380_570_130_440_8, 0.054_180_672_388_095_326, 0.0],
-    [0.242_123_807_060_953_46, -1.223_250_583_904_514_7, 0.545_260_255_335_102_1],
+    [
+        0.242_123_807_060_953_46,
+        -1.223_250_583_904_514_7,
+        0.545_260_255_335_102_1,
+    ],
 ];
-const B: [f64; 4] = [0.242_123_807_060_953_46, -1.223_250_583_904_514_7, 1.545_260_255_335_102, GAMMA];
-const B_HAT: [f64; 4] = [0.378_109_031_458_193_7, -0.096_042_292_212_423_18, 0.5, 0.217_933_260_754_229_5];
+const B: [f64; 4] = [
+    0.242_123_807_060_953_46,
+    -1.223_250_583_904_514_7,
+    1.545_260_255_335_102,
+    GAMMA,
+];
+const B_HAT: [f64; 4] = [
+    0.378_109_031_458_193_7,
+    -0.096_042_292_212_423_18,
+    0.5,
+    0.217_933_260_754_229_5,
+];
 
 /// Counters of the work done, for benchmarks and tests.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -56,7 +70,13 @@ pub struct IntegrationFailure {
 
 impl Rosenbrock {
     pub fn new(rtol: f64) -> Self {
-        Rosenbrock { rtol, h: 1e-6, h_max: 1e-2, max_steps: 2_000_000, stats: Stats::default() }
+        Rosenbrock {
+            rtol,
+            h: 1e-6,
+            h_max: 1e-2,
+            max_steps: 2_000_000,
+            stats: Stats::default(),
+        }
     }
 
     fn jacobian<S: HybridSystem<N>, const N: usize>(
@@ -154,7 +174,11 @@ impl Rosenbrock {
         log: &mut Option<&mut dyn FnMut(f64, &str)>,
     ) -> Result<(), IntegrationFailure> {
         let scale = sys.scale();
-        let settle = |sys: &mut S, t: f64, x: &mut [f64; N], stats: &mut Stats, log: &mut Option<&mut dyn FnMut(f64, &str)>| {
+        let settle = |sys: &mut S,
+                      t: f64,
+                      x: &mut [f64; N],
+                      stats: &mut Stats,
+                      log: &mut Option<&mut dyn FnMut(f64, &str)>| {
             if let Some(what) = sys.settle(x) {
                 stats.events += 1;
                 if let Some(l) = log.as_mut() {
@@ -170,13 +194,18 @@ impl Rosenbrock {
             steps += 1;
             if steps > self.max_steps {
                 return Err(IntegrationFailure {
-                    message: format!("more than {} internal steps in one communication step", self.max_steps),
+                    message: format!(
+                        "more than {} internal steps in one communication step",
+                        self.max_steps
+                    ),
                 });
             }
             sys.rhs(x, &mut f0);
             self.stats.rhs_evals += 1;
             if f0.iter().any(|v| !v.is_finite()) {
-                return Err(IntegrationFailure { message: format!("non-finite derivative at t = {t} s, state {x:?}") });
+                return Err(IntegrationFailure {
+                    message: format!("non-finite derivative at t = {t} s, state {x:?}"),
+                });
             }
             let jac = self.jacobian(sys, x, &f0, &scale);
             loop {
@@ -188,10 +217,13 @@ impl Rosenbrock {
                     h = 0.5 * remaining; // two even steps instead of a sliver at the end
                 }
                 if h < 1e-14 * t.abs().max(1.0) {
-                    return Err(IntegrationFailure { message: format!("step size underflow (h = {h:e} s) at t = {t} s") });
+                    return Err(IntegrationFailure {
+                        message: format!("step size underflow (h = {h:e} s) at t = {t} s"),
+                    });
                 }
                 let attempt = self.step(sys, x, &f0, &jac, h, &scale);
-                let Some((xn, err)) = attempt.filter(|(xn, e)| e.is_finite() && sys.admissible(xn)) else {
+                let Some((xn, err)) = attempt.filter(|(xn, e)| e.is_finite() && sys.admissible(xn))
+                else {
                     self.stats.rejected += 1;
                     self.h = 0.25 * h;
                     continue;
@@ -202,7 +234,11 @@ impl Rosenbrock {
                     continue;
                 }
                 self.stats.steps += 1;
-                let grow = if err > 0.0 { (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 5.0) } else { 5.0 };
+                let grow = if err > 0.0 {
+                    (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 5.0)
+                } else {
+                    5.0
+                };
                 if max_event(sys, &xn) > 0.0 {
                     let (tau, xe) = self.locate(sys, x, &f0, &jac, h, &scale);
                     *t += tau;
@@ -297,7 +333,8 @@ mod tests {
         for rtol in [1e-5, 1e-7, 1e-9] {
             let mut s = Rosenbrock::new(rtol);
             let (mut t, mut x) = (0.0, [1.0, 1.0]);
-            s.integrate(&mut Linear, &mut t, &mut x, 2.0, &mut None).unwrap();
+            s.integrate(&mut Linear, &mut t, &mut x, 2.0, &mut None)
+                .unwrap();
             errs.push((x[1] - (-2.0f64).exp()).abs());
             assert!(s.stats.steps < 2000, "{:?}", s.stats);
         }
@@ -345,7 +382,8 @@ mod tests {
         let (mut t, mut x) = (0.0, [1.0, 0.0]);
         let mut when = 0.0;
         let mut log = |te: f64, _: &str| when = te;
-        s.integrate(&mut sys, &mut t, &mut x, 2.0, &mut Some(&mut log)).unwrap();
+        s.integrate(&mut sys, &mut t, &mut x, 2.0, &mut Some(&mut log))
+            .unwrap();
         let exact = (2.0 / 9.81f64).sqrt();
         assert!((when - exact).abs() < 1e-9, "{when} vs {exact}");
         assert_eq!(x, [0.0, 0.0]);
