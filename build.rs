@@ -8,8 +8,10 @@ include!("src/fmi2/log_categories.rs");
 
 const SOURCE: &str = "modelDescription/variables.txt";
 
-/// Units the table may use: (name, SI base-unit exponents kg m s rad, display unit, factor).
-const UNITS: &[(&str, [i32; 4], Option<(&str, f64)>)] = &[
+/// A unit: name, SI base-unit exponents (kg m s rad), display unit with its factor.
+type Unit = (&'static str, [i32; 4], Option<(&'static str, f64)>);
+
+const UNITS: &[Unit] = &[
     ("1", [0, 0, 0, 0], None),
     ("m", [0, 1, 0, 0], Some(("mm", 1000.0))),
     ("m/s", [0, 1, -1, 0], None),

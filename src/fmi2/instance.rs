@@ -574,3 +574,34 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resource_uris_are_decoded() {
+        assert_eq!(
+            decode_file_uri("file:///tmp/Servo%20Cylinder/resources").as_deref(),
+            Some("/tmp/Servo Cylinder/resources")
+        );
+        assert_eq!(decode_file_uri("file:/tmp/r").as_deref(), Some("/tmp/r"));
+        assert_eq!(
+            decode_file_uri("file://localhost/tmp/r").as_deref(),
+            Some("/tmp/r")
+        );
+        assert_eq!(decode_file_uri("file://elsewhere/tmp/r"), None);
+        assert_eq!(decode_file_uri("http://host/r"), None);
+        assert_eq!(decode_file_uri("file:///bad%zz"), None);
+    }
+
+    #[test]
+    fn communication_points_compare_relatively() {
+        let mut t = 0.0;
+        for _ in 0..600 {
+            t += 1.0 / 60.0;
+        }
+        assert!(t != 10.0 && is_close(t, 10.0));
+        assert!(!is_close(10.0, 10.0 + 1e-3));
+    }
+}

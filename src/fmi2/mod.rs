@@ -80,6 +80,9 @@ impl Variable {
     }
 }
 
+/// Receives (time, description) of each mode switch, when the master wants to see them.
+pub type EventSink<'a> = Option<&'a mut dyn FnMut(f64, &str)>;
+
 /// Why a step stopped short; the model stays at its last good point, at `Model::time`.
 #[derive(Debug)]
 pub struct StepFailure(pub String);
@@ -101,12 +104,7 @@ pub trait Model: Sized + Send + 'static {
     fn time(&self) -> f64;
     /// Advances from `time()` to `t_end` with the inputs found in `reals`. `event` is told of
     /// mode switches when the master wants to see them.
-    fn do_step(
-        &mut self,
-        reals: &[f64],
-        t_end: f64,
-        event: Option<&mut dyn FnMut(f64, &str)>,
-    ) -> Result<(), StepFailure>;
+    fn do_step(&mut self, reals: &[f64], t_end: f64, event: EventSink) -> Result<(), StepFailure>;
     /// Appends the dynamic state (everything `initialize` does not rebuild from `reals`).
     fn save(&self, out: &mut state_blob::Writer);
     /// Restores what `save` wrote into a model freshly built by `initialize`; checks it.

@@ -7,7 +7,7 @@ pub mod variables;
 use crate::components::piston::PistonMode;
 use crate::components::spool_dynamics::SpoolMode;
 use crate::fmi2::state_blob::{Reader, Writer};
-use crate::fmi2::{Model, StepFailure, Variable};
+use crate::fmi2::{EventSink, Model, StepFailure, Variable};
 use crate::solver::{HybridSystem, Rosenbrock, Stats};
 use params::Params;
 use variables::vr;
@@ -264,7 +264,7 @@ impl Model for ServoCylinder {
         &mut self,
         reals: &[f64],
         t_end: f64,
-        mut event: Option<&mut dyn FnMut(f64, &str)>,
+        mut event: EventSink,
     ) -> Result<(), StepFailure> {
         self.sys.inputs = Inputs::from_values(reals);
         self.solver
@@ -304,7 +304,7 @@ impl Model for ServoCylinder {
         if (!piston.is_sliding() && x[V] != 0.0) || (spool != SpoolMode::Free && x[V_V] != 0.0) {
             return bad("a velocity that contradicts its stuck or stopped mode");
         }
-        if !(h > 0.0) {
+        if h.is_nan() || h <= 0.0 {
             return bad("a non-positive step size");
         }
         self.t = t;

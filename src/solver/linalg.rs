@@ -12,17 +12,18 @@ impl<const N: usize> Lu<N> {
         let mut perm = [0; N];
         for k in 0..N {
             let p = (k..N).max_by(|&i, &j| a[i][k].abs().total_cmp(&a[j][k].abs()))?;
-            if !(a[p][k].abs() > 0.0) || !a[p][k].is_finite() {
+            if a[p][k] == 0.0 || !a[p][k].is_finite() {
                 return None;
             }
             a.swap(k, p);
             perm[k] = p;
-            let pivot = a[k][k];
-            for i in k + 1..N {
-                let f = a[i][k] / pivot;
-                a[i][k] = f;
-                for j in k + 1..N {
-                    a[i][j] -= f * a[k][j];
+            let (top, bottom) = a.split_at_mut(k + 1);
+            let pivot_row = &top[k];
+            for row in bottom {
+                let f = row[k] / pivot_row[k];
+                row[k] = f;
+                for (x, &y) in row[k + 1..].iter_mut().zip(&pivot_row[k + 1..]) {
+                    *x -= f * y;
                 }
             }
         }

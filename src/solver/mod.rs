@@ -7,8 +7,8 @@ pub mod rosenbrock;
 
 pub use rosenbrock::{Rosenbrock, Stats};
 
-/// Most event functions a mode may have.
-pub const MAX_EVENTS: usize = 8;
+/// Hears of each mode switch: (time, what switched).
+pub type EventLog<'a> = Option<&'a mut dyn FnMut(f64, &str)>;
 
 /// A continuous system with discrete modes. Within a mode the right-hand side is smooth;
 /// the mode is left when one of its event functions becomes positive.

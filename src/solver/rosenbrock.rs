@@ -8,7 +8,7 @@
 //! step's start, so the switch happens on an integrated state, not on an interpolant.
 
 use super::linalg::Lu;
-use super::{max_event, HybridSystem};
+use super::{max_event, EventLog, HybridSystem};
 
 const GAMMA: f64 = 0.435_866_521_508_459;
 /// Stage weights α_ij (state arguments) and γ_ij (Jacobian couplings), lower triangular.
@@ -171,21 +171,18 @@ impl Rosenbrock {
         t: &mut f64,
         x: &mut [f64; N],
         t_end: f64,
-        log: &mut Option<&mut dyn FnMut(f64, &str)>,
+        log: &mut EventLog,
     ) -> Result<(), IntegrationFailure> {
         let scale = sys.scale();
-        let settle = |sys: &mut S,
-                      t: f64,
-                      x: &mut [f64; N],
-                      stats: &mut Stats,
-                      log: &mut Option<&mut dyn FnMut(f64, &str)>| {
-            if let Some(what) = sys.settle(x) {
-                stats.events += 1;
-                if let Some(l) = log.as_mut() {
-                    l(t, &what);
+        let settle =
+            |sys: &mut S, t: f64, x: &mut [f64; N], stats: &mut Stats, log: &mut EventLog| {
+                if let Some(what) = sys.settle(x) {
+                    stats.events += 1;
+                    if let Some(l) = log.as_mut() {
+                        l(t, &what);
+                    }
                 }
-            }
-        };
+            };
         settle(sys, *t, x, &mut self.stats, log);
         let mut f0 = [0.0; N];
         let mut steps = 0u64;

@@ -1,0 +1,624 @@
+//! The built shared library through its C ABI, loaded as a master loads it (dlopen): the whole
+//! call sequence, misuse, FMU state round trips across instances, threads.
+//!
+//! Needs `target/release/libservo_cylinder.so` (built by `cargo fmu`; the test script runs it
+//! first) or the path in `SERVO_CYLINDER_SO`.
+
+use std::ffi::{c_char, c_int, c_void, CStr, CString};
+use std::sync::Mutex;
+
+use libloading::Library;
+use servo_cylinder::fmi2::Model;
+use servo_cylinder::ExportedModel as M;
+
+type Comp = *mut c_void;
+/// The logger as the FMU calls it: the FMU always passes "%s" and one string, so a
+/// non-variadic callee with that sixth argument receives it (x86_64 SysV passes the first six
+/// integer arguments in registers either way).
+type LoggerFn =
+    extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char, *const c_char);
+
+#[repr(C)]
+struct Callbacks {
+    logger: Option<LoggerFn>,
+    allocate: Option<extern "C" fn(usize, usize) -> *mut c_void>,
+    free: Option<extern "C" fn(*mut c_void)>,
+    step_finished: Option<extern "C" fn(*mut c_void, c_int)>,
+    env: *mut c_void,
+}
+
+/// Each test's log lines, found through the componentEnvironment pointer.
+struct Log(Mutex<Vec<String>>);
+
+extern "C" fn logger(
+    env: *mut c_void,
+    name: *const c_char,
+    status: c_int,
+    cat: *const c_char,
+    fmt: *const c_char,
+    arg: *const c_char,
+) {
+    // SAFETY: the FMU passes NUL-terminated strings and our own Log as environment.
+    unsafe {
+        assert_eq!(CStr::from_ptr(fmt).to_str().unwrap(), "%s");
+        assert!(!cat.is_null(), "category must never be NULL");
+        let log = &*(env as *const Log);
+        let line = format!(
+            "{} [{status}] {}: {}",
+            CStr::from_ptr(name).to_string_lossy(),
+            CStr::from_ptr(cat).to_string_lossy(),
+            CStr::from_ptr(arg).to_string_lossy()
+        );
+        log.0.lock().unwrap().push(line);
+    }
+}
+
+struct Fmu {
+    lib: Library,
+}
+
+macro_rules! sym {
+    ($fmu:expr, $name:literal, $ty:ty) => {
+        // SAFETY: the symbol has this C signature in FMI 2.0.
+        *unsafe { $fmu.lib.get::<$ty>($name) }.expect("symbol")
+    };
+}
+
+type Status = c_int;
+const OK: Status = 0;
+const DISCARD: Status = 2;
+const ERROR: Status = 3;
+
+impl Fmu {
+    fn load() -> Fmu {
+        let path = std::env::var("SERVO_CYLINDER_SO").unwrap_or_else(|_| {
+            concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/target/release/libservo_cylinder.so"
+            )
+            .into()
+        });
+        assert!(
+            std::path::Path::new(&path).exists(),
+            "{path} missing: run `cargo fmu` first"
+        );
+        // SAFETY: loading our own library, whose initialisers are Rust's.
+        Fmu {
+            lib: unsafe { Library::new(&path) }.expect("dlopen"),
+        }
+    }
+
+    fn instantiate(&self, name: &str, guid: &str, cb: &Callbacks) -> Comp {
+        let f = sym!(
+            self,
+            b"fmi2Instantiate",
+            unsafe extern "C" fn(
+                *const c_char,
+                c_int,
+                *const c_char,
+                *const c_char,
+                *const Callbacks,
+                c_int,
+                c_int,
+            ) -> Comp
+        );
+        let (n, g) = (CString::new(name).unwrap(), CString::new(guid).unwrap());
+        let uri = c"file:///tmp/Servo%20Cylinder/resources";
+        // SAFETY: valid C strings and callbacks that outlive the instance.
+        unsafe { f(n.as_ptr(), 1, g.as_ptr(), uri.as_ptr(), cb, 0, 1) }
+    }
+    fn setup(&self, c: Comp, tol: f64, stop: f64) -> Status {
+        let f = sym!(
+            self,
+            b"fmi2SetupExperiment",
+            unsafe extern "C" fn(Comp, c_int, f64, f64, c_int, f64) -> Status
+        );
+        unsafe { f(c, 1, tol, 0.0, 1, stop) }
+    }
+    fn call0(&self, name: &[u8], c: Comp) -> Status {
+        let f = *unsafe { self.lib.get::<unsafe extern "C" fn(Comp) -> Status>(name) }.unwrap();
+        unsafe { f(c) }
+    }
+    fn set_real(&self, c: Comp, vr: &[u32], v: &[f64]) -> Status {
+        let f = sym!(
+            self,
+            b"fmi2SetReal",
+            unsafe extern "C" fn(Comp, *const u32, usize, *const f64) -> Status
+        );
+        unsafe { f(c, vr.as_ptr(), vr.len(), v.as_ptr()) }
+    }
+    fn get_real(&self, c: Comp, vr: &[u32], v: &mut [f64]) -> Status {
+        let f = sym!(
+            self,
+            b"fmi2GetReal",
+            unsafe extern "C" fn(Comp, *const u32, usize, *mut f64) -> Status
+        );
+        unsafe { f(c, vr.as_ptr(), vr.len(), v.as_mut_ptr()) }
+    }
+    fn do_step(&self, c: Comp, t: f64, h: f64) -> Status {
+        let f = sym!(
+            self,
+            b"fmi2DoStep",
+            unsafe extern "C" fn(Comp, f64, f64, c_int) -> Status
+        );
+        unsafe { f(c, t, h, 1) }
+    }
+    fn free(&self, c: Comp) {
+        let f = sym!(self, b"fmi2FreeInstance", unsafe extern "C" fn(Comp));
+        unsafe { f(c) }
+    }
+    fn get_state(&self, c: Comp, s: &mut *mut c_void) -> Status {
+        let f = sym!(
+            self,
+            b"fmi2GetFMUstate",
+            unsafe extern "C" fn(Comp, *mut *mut c_void) -> Status
+        );
+        unsafe { f(c, s) }
+    }
+    fn set_state(&self, c: Comp, s: *mut c_void) -> Status {
+        let f = sym!(
+            self,
+            b"fmi2SetFMUstate",
+            unsafe extern "C" fn(Comp, *mut c_void) -> Status
+        );
+        unsafe { f(c, s) }
+    }
+    fn free_state(&self, c: Comp, s: &mut *mut c_void) -> Status {
+        let f = sym!(
+            self,
+            b"fmi2FreeFMUstate",
+            unsafe extern "C" fn(Comp, *mut *mut c_void) -> Status
+        );
+        unsafe { f(c, s) }
+    }
+    fn serialize(&self, c: Comp, s: *mut c_void) -> Vec<u8> {
+        let size = sym!(
+            self,
+            b"fmi2SerializedFMUstateSize",
+            unsafe extern "C" fn(Comp, *mut c_void, *mut usize) -> Status
+        );
+        let ser = sym!(
+            self,
+            b"fmi2SerializeFMUstate",
+            unsafe extern "C" fn(Comp, *mut c_void, *mut u8, usize) -> Status
+        );
+        let mut n = 0;
+        assert_eq!(unsafe { size(c, s, &mut n) }, OK);
+        let mut buf = vec![0u8; n];
+        assert_eq!(unsafe { ser(c, s, buf.as_mut_ptr(), n) }, OK);
+        buf
+    }
+    fn deserialize(&self, c: Comp, bytes: &[u8], s: &mut *mut c_void) -> Status {
+        let f = sym!(
+            self,
+            b"fmi2DeSerializeFMUstate",
+            unsafe extern "C" fn(Comp, *const u8, usize, *mut *mut c_void) -> Status
+        );
+        unsafe { f(c, bytes.as_ptr(), bytes.len(), s) }
+    }
+
+    /// Instantiated, set up, initialized with `values`.
+    fn ready(&self, cb: &Callbacks, values: &[(&str, f64)]) -> Comp {
+        let c = self.instantiate("servo", M::INSTANTIATION_TOKEN, cb);
+        assert!(!c.is_null());
+        assert_eq!(self.setup(c, 1e-6, 10.0), OK);
+        assert_eq!(self.call0(b"fmi2EnterInitializationMode", c), OK);
+        for (n, v) in values {
+            assert_eq!(self.set_real(c, &[vr(n)], &[*v]), OK);
+        }
+        assert_eq!(self.call0(b"fmi2ExitInitializationMode", c), OK);
+        c
+    }
+}
+
+fn vr(name: &str) -> u32 {
+    M::VARIABLES.iter().find(|v| v.name == name).unwrap().vr
+}
+
+fn outputs() -> Vec<u32> {
+    ["y", "v", "p_A", "p_B", "q_A", "q_B", "x_v", "F_f"]
+        .iter()
+        .map(|n| vr(n))
+        .collect()
+}
+
+fn callbacks(log: &Log) -> Callbacks {
+    Callbacks {
+        logger: Some(logger),
+        allocate: None,
+        free: None,
+        step_finished: None,
+        env: log as *const Log as *mut c_void,
+    }
+}
+
+fn lines(log: &Log) -> Vec<String> {
+    log.0.lock().unwrap().clone()
+}
+
+/// Steps from t0 to t1 with h, returning the outputs after every step.
+fn run(fmu: &Fmu, c: Comp, t0: f64, t1: f64, h: f64) -> Vec<Vec<f64>> {
+    let vrs = outputs();
+    let n = ((t1 - t0) / h).round() as usize;
+    (0..n)
+        .map(|k| {
+            assert_eq!(fmu.do_step(c, t0 + k as f64 * h, h), OK);
+            let mut v = vec![0.0; vrs.len()];
+            assert_eq!(fmu.get_real(c, &vrs, &mut v), OK);
+            v
+        })
+        .collect()
+}
+
+#[test]
+fn all_34_functions_are_exported_and_versioned() {
+    let fmu = Fmu::load();
+    let names = [
+        "fmi2GetTypesPlatform",
+        "fmi2GetVersion",
+        "fmi2SetDebugLogging",
+        "fmi2Instantiate",
+        "fmi2FreeInstance",
+        "fmi2SetupExperiment",
+        "fmi2EnterInitializationMode",
+        "fmi2ExitInitializationMode",
+        "fmi2Terminate",
+        "fmi2Reset",
+        "fmi2GetReal",
+        "fmi2GetInteger",
+        "fmi2GetBoolean",
+        "fmi2GetString",
+        "fmi2SetReal",
+        "fmi2SetInteger",
+        "fmi2SetBoolean",
+        "fmi2SetString",
+        "fmi2GetFMUstate",
+        "fmi2SetFMUstate",
+        "fmi2FreeFMUstate",
+        "fmi2SerializedFMUstateSize",
+        "fmi2SerializeFMUstate",
+        "fmi2DeSerializeFMUstate",
+        "fmi2GetDirectionalDerivative",
+        "fmi2SetRealInputDerivatives",
+        "fmi2GetRealOutputDerivatives",
+        "fmi2DoStep",
+        "fmi2CancelStep",
+        "fmi2GetStatus",
+        "fmi2GetRealStatus",
+        "fmi2GetIntegerStatus",
+        "fmi2GetBooleanStatus",
+        "fmi2GetStringStatus",
+    ];
+    assert_eq!(names.len(), 34);
+    for n in names {
+        assert!(
+            unsafe { fmu.lib.get::<*const c_void>(n.as_bytes()) }.is_ok(),
+            "{n} missing"
+        );
+    }
+    let v = sym!(
+        fmu,
+        b"fmi2GetVersion",
+        unsafe extern "C" fn() -> *const c_char
+    );
+    let p = sym!(
+        fmu,
+        b"fmi2GetTypesPlatform",
+        unsafe extern "C" fn() -> *const c_char
+    );
+    unsafe {
+        assert_eq!(CStr::from_ptr(v()).to_str().unwrap(), "2.0");
+        assert_eq!(CStr::from_ptr(p()).to_str().unwrap(), "default");
+    }
+}
+
+#[test]
+fn whole_call_sequence_with_logging_and_status_queries() {
+    let fmu = Fmu::load();
+    let log = Log(Mutex::new(Vec::new()));
+    let cb = callbacks(&log);
+    let c = fmu.ready(&cb, &[("u", 0.8)]);
+    // Mode switches are logged to logEvents with the instance name and our environment.
+    let out = run(&fmu, c, 0.0, 1.0, 1e-2);
+    let last = out.last().unwrap();
+    assert_eq!(last[0], 0.3, "reached the extended stop");
+    assert!(
+        lines(&log)
+            .iter()
+            .any(|l| l.starts_with("servo [0] logEvents:") && l.contains("AtExtended")),
+        "{:?}",
+        lines(&log)
+    );
+    let real_status = sym!(
+        fmu,
+        b"fmi2GetRealStatus",
+        unsafe extern "C" fn(Comp, c_int, *mut f64) -> Status
+    );
+    let bool_status = sym!(
+        fmu,
+        b"fmi2GetBooleanStatus",
+        unsafe extern "C" fn(Comp, c_int, *mut c_int) -> Status
+    );
+    let (mut t, mut term) = (0.0, 7);
+    unsafe {
+        assert_eq!(real_status(c, 2, &mut t), OK);
+        assert_eq!(bool_status(c, 3, &mut term), OK);
+    }
+    assert!((t - 1.0).abs() < 1e-12 && term == 0);
+    assert_eq!(fmu.call0(b"fmi2Terminate", c), OK);
+    // Reset returns to Instantiated with start values: the whole sequence runs again.
+    assert_eq!(fmu.call0(b"fmi2Reset", c), OK);
+    assert_eq!(fmu.setup(c, 1e-6, 10.0), OK);
+    assert_eq!(fmu.call0(b"fmi2EnterInitializationMode", c), OK);
+    let mut u = [0.0];
+    assert_eq!(fmu.get_real(c, &[vr("u")], &mut u), OK);
+    assert_eq!(u[0], 0.5, "start value after reset");
+    assert_eq!(fmu.call0(b"fmi2ExitInitializationMode", c), OK);
+    fmu.free(c);
+    fmu.free(std::ptr::null_mut()); // harmless
+}
+
+#[test]
+fn misuse_is_refused_with_a_message_and_the_instance_stays_usable() {
+    let fmu = Fmu::load();
+    let log = Log(Mutex::new(Vec::new()));
+    let cb = callbacks(&log);
+    // Wrong GUID, NULL callbacks.
+    assert!(fmu
+        .instantiate("x", "{00000000-0000-0000-0000-000000000000}", &cb)
+        .is_null());
+    assert!(lines(&log).last().unwrap().contains("GUID"));
+    let inst = sym!(
+        fmu,
+        b"fmi2Instantiate",
+        unsafe extern "C" fn(
+            *const c_char,
+            c_int,
+            *const c_char,
+            *const c_char,
+            *const Callbacks,
+            c_int,
+            c_int,
+        ) -> Comp
+    );
+    let g = CString::new(M::INSTANTIATION_TOKEN).unwrap();
+    assert!(unsafe {
+        inst(
+            c"x".as_ptr(),
+            1,
+            g.as_ptr(),
+            std::ptr::null(),
+            std::ptr::null(),
+            0,
+            0,
+        )
+    }
+    .is_null());
+    // A NULL logger is tolerated.
+    let silent = Callbacks {
+        logger: None,
+        ..callbacks(&log)
+    };
+    let c0 = fmu.instantiate("quiet", M::INSTANTIATION_TOKEN, &silent);
+    assert!(!c0.is_null());
+    assert_eq!(fmu.do_step(c0, 0.0, 1e-3), ERROR);
+    fmu.free(c0);
+
+    let c = fmu.instantiate("servo", M::INSTANTIATION_TOKEN, &cb);
+    // Illegal call order: a step before initialization.
+    assert_eq!(fmu.do_step(c, 0.0, 1e-3), ERROR);
+    assert!(lines(&log)
+        .last()
+        .unwrap()
+        .contains("illegal call sequence"));
+    // Bad values: NaN, out of range, unknown value reference, NULL array; nothing is applied.
+    let before = {
+        let mut v = [0.0];
+        assert_eq!(fmu.setup(c, 1e-6, 10.0), OK);
+        assert_eq!(fmu.call0(b"fmi2EnterInitializationMode", c), OK);
+        fmu.get_real(c, &[vr("p_S")], &mut v);
+        v[0]
+    };
+    assert_eq!(
+        fmu.set_real(c, &[vr("u"), vr("p_S")], &[0.3, f64::NAN]),
+        ERROR
+    );
+    assert!(lines(&log).last().unwrap().contains("p_S = NaN"));
+    assert_eq!(fmu.set_real(c, &[vr("load.m")], &[-1.0]), ERROR);
+    assert!(
+        lines(&log)
+            .last()
+            .unwrap()
+            .contains("load.m = -1 kg must be greater than 0 kg"),
+        "{:?}",
+        lines(&log).last()
+    );
+    assert_eq!(fmu.set_real(c, &[9999], &[1.0]), ERROR);
+    assert!(lines(&log).last().unwrap().contains("value reference 9999"));
+    let f = sym!(
+        fmu,
+        b"fmi2SetReal",
+        unsafe extern "C" fn(Comp, *const u32, usize, *const f64) -> Status
+    );
+    assert_eq!(
+        unsafe { f(c, std::ptr::null(), 1, std::ptr::null()) },
+        ERROR
+    );
+    let mut v = [0.0, 0.0];
+    assert_eq!(fmu.get_real(c, &[vr("u"), vr("p_S")], &mut v), OK);
+    assert_eq!(v, [0.5, before], "a refused call changed nothing");
+    // A cross-parameter violation is refused at exit, and the instance can be corrected.
+    assert_eq!(fmu.set_real(c, &[vr("valve.overlap_PA")], &[2e-3]), OK);
+    assert_eq!(fmu.call0(b"fmi2ExitInitializationMode", c), ERROR);
+    assert!(lines(&log)
+        .last()
+        .unwrap()
+        .contains("valve.overlap_PA = 0.002 m must be smaller in magnitude than valve.x_max"));
+    assert_eq!(fmu.set_real(c, &[vr("valve.overlap_PA")], &[1e-5]), OK);
+    assert_eq!(fmu.call0(b"fmi2ExitInitializationMode", c), OK);
+    // Outputs cannot be set; fixed parameters not after initialization.
+    assert_eq!(fmu.set_real(c, &[vr("y")], &[0.1]), ERROR);
+    assert_eq!(fmu.set_real(c, &[vr("load.m")], &[50.0]), ERROR);
+    // Wrong communication point; float noise of a master's summed time is accepted.
+    assert_eq!(fmu.do_step(c, 0.5, 1e-3), ERROR);
+    assert_eq!(fmu.do_step(c, 0.0, -1e-3), ERROR);
+    let mut t = 0.0;
+    for _ in 0..60 {
+        assert_eq!(fmu.do_step(c, t, 1.0 / 60.0 / 10.0), OK);
+        t += 1.0 / 60.0 / 10.0;
+    }
+    assert_eq!(
+        fmu.do_step(c, 0.1 * (1.0 + 1e-12), 1e-3),
+        OK,
+        "relative tolerance on t"
+    );
+    // Past the stop time given in fmi2SetupExperiment.
+    assert_eq!(fmu.do_step(c, 0.101, 20.0), ERROR);
+    // Unsupported features say so.
+    let ds = sym!(
+        fmu,
+        b"fmi2GetDirectionalDerivative",
+        unsafe extern "C" fn(
+            Comp,
+            *const u32,
+            usize,
+            *const u32,
+            usize,
+            *const f64,
+            *mut f64,
+        ) -> Status
+    );
+    assert_eq!(
+        unsafe {
+            ds(
+                c,
+                std::ptr::null(),
+                0,
+                std::ptr::null(),
+                0,
+                std::ptr::null(),
+                std::ptr::null_mut(),
+            )
+        },
+        ERROR
+    );
+    assert!(lines(&log)
+        .last()
+        .unwrap()
+        .contains("providesDirectionalDerivative = false"));
+    // Unknown Integer variable, unknown log category.
+    let gi = sym!(
+        fmu,
+        b"fmi2GetInteger",
+        unsafe extern "C" fn(Comp, *const u32, usize, *mut c_int) -> Status
+    );
+    let mut iv = [0];
+    assert_eq!(unsafe { gi(c, [0u32].as_ptr(), 1, iv.as_mut_ptr()) }, ERROR);
+    let dl = sym!(
+        fmu,
+        b"fmi2SetDebugLogging",
+        unsafe extern "C" fn(Comp, c_int, usize, *const *const c_char) -> Status
+    );
+    assert_eq!(
+        unsafe { dl(c, 1, 1, [c"noSuchCategory".as_ptr()].as_ptr()) },
+        ERROR
+    );
+    assert_eq!(unsafe { dl(c, 1, 1, [c"logEvents".as_ptr()].as_ptr()) }, OK);
+    // Still fully usable after all that.
+    assert_eq!(fmu.do_step(c, 0.101, 1e-3), OK);
+    fmu.free(c);
+    // Calls on a NULL instance are errors, not crashes.
+    assert_eq!(fmu.do_step(std::ptr::null_mut(), 0.0, 1e-3), ERROR);
+    assert_ne!(DISCARD, OK);
+}
+
+#[test]
+fn fmu_state_round_trips_through_bytes_into_another_instance_bit_identically() {
+    let fmu = Fmu::load();
+    let log = Log(Mutex::new(Vec::new()));
+    let cb = callbacks(&log);
+    let values = [("u", 0.7), ("F_ext", 2000.0)];
+    let a = fmu.ready(&cb, &values);
+    run(&fmu, a, 0.0, 0.5, 1e-3);
+    let mut s: *mut c_void = std::ptr::null_mut();
+    assert_eq!(fmu.get_state(a, &mut s), OK);
+    let bytes = fmu.serialize(a, s);
+    let expected = run(&fmu, a, 0.5, 1.0, 1e-3);
+
+    // In-memory rollback on the same instance.
+    assert_eq!(fmu.set_state(a, s), OK);
+    assert_eq!(
+        run(&fmu, a, 0.5, 1.0, 1e-3),
+        expected,
+        "rollback continues bit-identically"
+    );
+    // Through bytes into a fresh instance that has not even been initialized.
+    let b = fmu.instantiate("other", M::INSTANTIATION_TOKEN, &cb);
+    let mut sb: *mut c_void = std::ptr::null_mut();
+    assert_eq!(fmu.deserialize(b, &bytes, &mut sb), OK);
+    assert_eq!(fmu.set_state(b, sb), OK);
+    assert_eq!(
+        run(&fmu, b, 0.5, 1.0, 1e-3),
+        expected,
+        "restored in another instance"
+    );
+
+    // Corrupt blobs are refused and leave the instance as it was.
+    let mut bad: *mut c_void = std::ptr::null_mut();
+    let mut flipped = bytes.clone();
+    flipped[bytes.len() / 2] ^= 0x10;
+    assert_eq!(fmu.deserialize(b, &flipped, &mut bad), ERROR);
+    assert!(lines(&log).last().unwrap().contains("checksum"));
+    assert_eq!(
+        fmu.deserialize(b, &bytes[..bytes.len() - 3], &mut bad),
+        ERROR
+    );
+    let mut x = 0x2545F4914F6CDD1Du64;
+    let random: Vec<u8> = (0..bytes.len())
+        .map(|_| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x as u8
+        })
+        .collect();
+    assert_eq!(fmu.deserialize(b, &random, &mut bad), ERROR);
+    let mut other_version = bytes.clone();
+    other_version[8] = 99;
+    assert_eq!(fmu.deserialize(b, &other_version, &mut bad), ERROR);
+    assert!(lines(&log).last().unwrap().contains("format version 99"));
+    assert!(bad.is_null());
+    assert_eq!(fmu.set_state(b, std::ptr::null_mut()), ERROR);
+    assert_eq!(
+        fmu.set_state(b, &mut x as *mut u64 as *mut c_void),
+        ERROR,
+        "a foreign pointer"
+    );
+    assert_eq!(run(&fmu, b, 1.0, 1.01, 1e-3).len(), 10, "still usable");
+
+    assert_eq!(fmu.free_state(a, &mut s), OK);
+    assert!(s.is_null());
+    assert_eq!(fmu.free_state(b, &mut sb), OK);
+    fmu.free(a);
+    fmu.free(b);
+}
+
+#[test]
+fn instances_on_threads_match_sequential_runs_bit_for_bit() {
+    let fmu = Fmu::load();
+    let cases: Vec<f64> = (0..8).map(|i| -0.9 + 0.25 * i as f64).collect();
+    let one = |u: f64| {
+        let log = Log(Mutex::new(Vec::new()));
+        let cb = callbacks(&log);
+        let c = fmu.ready(&cb, &[("u", u)]);
+        let r = run(&fmu, c, 0.0, 0.5, 1e-3);
+        fmu.free(c);
+        r
+    };
+    let sequential: Vec<_> = cases.iter().map(|&u| one(u)).collect();
+    let parallel: Vec<_> = std::thread::scope(|s| {
+        let hs: Vec<_> = cases.iter().map(|&u| s.spawn(move || one(u))).collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    assert_eq!(sequential, parallel);
+}
