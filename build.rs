@@ -355,12 +355,13 @@ fn main() {
             .map_or(f64::INFINITY, |m| number(0, "max", m));
         let _ = writeln!(
             r,
-            "    Variable {{ vr: {}, name: {:?}, causality: {causality}, variability: {variability}, unit: {:?}, start: {start:?}, min: {}, min_exclusive: {min_exclusive}, max: {} }},",
+            "    Variable {{ vr: {}, name: {:?}, causality: {causality}, variability: {variability}, unit: {:?}, start: {start:?}, min: {}, min_exclusive: {min_exclusive}, max: {}, description: {:?} }},",
             v.vr,
             v.name,
             v.unit,
             if min.is_finite() { format!("{min:?}") } else { "f64::NEG_INFINITY".into() },
             if max.is_finite() { format!("{max:?}") } else { "f64::INFINITY".into() },
+            v.description,
         );
     }
     let _ = writeln!(r, "];");

@@ -110,11 +110,16 @@ fn run_default(csv: &Path) -> Result<(), String> {
         }
     }
     let elapsed = wall.elapsed();
+    let stats = inst.model().map(|m| m.stats()).unwrap_or_default();
     check("fmi2Terminate", inst.terminate())?;
     std::fs::write(csv, out).map_err(|e| e.to_string())?;
     println!(
         "default experiment: {t0} s to {t1} s, {n} communication steps of {h} s, {:.1} ms wall",
         elapsed.as_secs_f64() * 1e3
+    );
+    println!(
+        "solver: {} internal steps ({} rejected), {} mode switches, {} right-hand sides, {} Jacobians",
+        stats.steps, stats.rejected, stats.events, stats.rhs_evals, stats.jacobians
     );
     for (v, x) in outs.iter().zip(&vals) {
         println!("  {:<4} = {x:>14.6e} {}", v.name, v.unit);
@@ -124,6 +129,13 @@ fn run_default(csv: &Path) -> Result<(), String> {
 }
 
 fn main() {
+    if std::env::args().any(|a| a == "--variables-md") {
+        print!(
+            "{}",
+            servo_cylinder::fmi2::variables_markdown(ExportedModel::VARIABLES)
+        );
+        return;
+    }
     let exe = std::env::current_exe().expect("own path");
     let release_dir = exe.parent().expect("target/release").to_path_buf();
     let fmu_dir = release_dir.parent().expect("target").join("fmu");

@@ -49,6 +49,7 @@ pub struct Variable {
     /// True when the limit is `value > min` rather than `value >= min`.
     pub min_exclusive: bool,
     pub max: f64,
+    pub description: &'static str,
 }
 
 impl Variable {
@@ -78,6 +79,41 @@ impl Variable {
         }
         Ok(())
     }
+}
+
+/// The variable table as Markdown (for the README; a test keeps the two equal).
+pub fn variables_markdown(vars: &[Variable]) -> String {
+    let mut s = String::from(
+        "| name | causality | unit | start | min | max | description |\n|---|---|---|---|---|---|---|\n",
+    );
+    let lim = |x: f64| {
+        if x.is_finite() {
+            format!("{x}")
+        } else {
+            String::new()
+        }
+    };
+    for v in vars {
+        let start = if v.causality == Causality::Output {
+            String::new()
+        } else {
+            format!("{}", v.start)
+        };
+        let min = if v.min_exclusive {
+            format!("> {}", v.min)
+        } else {
+            lim(v.min)
+        };
+        s.push_str(&format!(
+            "| `{}` | {:?} | {} | {start} | {min} | {} | {} |\n",
+            v.name,
+            v.causality,
+            v.unit,
+            lim(v.max),
+            v.description
+        ));
+    }
+    s
 }
 
 /// Receives (time, description) of each mode switch, when the master wants to see them.

@@ -1,0 +1,33 @@
+//! The README's variable table is the generated one: documentation cannot drift either.
+
+use servo_cylinder::fmi2::{variables_markdown, Model};
+use servo_cylinder::ExportedModel as M;
+
+#[test]
+fn readme_variable_table_is_current() {
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    let (_, rest) = readme
+        .split_once("<!-- variables:begin -->\n")
+        .expect("begin marker");
+    let (table, _) = rest
+        .split_once("<!-- variables:end -->")
+        .expect("end marker");
+    assert_eq!(
+        table,
+        variables_markdown(M::VARIABLES),
+        "regenerate with: cargo run --release --bin servo-fmu -- --variables-md"
+    );
+}
+
+#[test]
+fn model_description_and_table_agree() {
+    // The XML is generated from the same source; check a few facts of it against the table.
+    let xml = servo_cylinder::model::variables::MODEL_DESCRIPTION_XML;
+    assert!(xml.contains(&format!("guid=\"{}\"", M::INSTANTIATION_TOKEN)));
+    for v in M::VARIABLES {
+        let tag = format!("name=\"{}\" valueReference=\"{}\"", v.name, v.vr);
+        assert!(xml.contains(&tag), "{tag}");
+    }
+    assert_eq!(xml.matches("<ScalarVariable ").count(), M::VARIABLES.len());
+}
