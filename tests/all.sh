@@ -11,6 +11,17 @@ cargo clippy --release --all-targets -- -D warnings
 cargo fmu --package-only           # target/fmu/ServoCylinder.fmu and target/release/*.so
 cargo test --release
 
+# Memory: the complete master call sequence, misuse and FMU-state round trips under memcheck.
+command -v valgrind >/dev/null || { apt-get update -qq && apt-get install -y -qq valgrind; }
+c_abi=$(cargo test --release --test c_abi --no-run --message-format=json 2>/dev/null |
+    python3 -c 'import json, sys
+for line in sys.stdin:
+    m = json.loads(line)
+    if m.get("reason") == "compiler-artifact" and m["target"]["name"] == "c_abi" and m.get("executable"):
+        print(m["executable"])')
+valgrind --error-exitcode=1 --leak-check=full --errors-for-leak-kinds=definite,indirect -q \
+    "$c_abi" --test-threads=1 whole_call misuse fmu_state all_34
+
 venv=target/venv
 req=tests/python/requirements.txt
 stamp="$venv/.requirements"

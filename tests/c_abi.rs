@@ -606,7 +606,7 @@ fn fmu_state_round_trips_through_bytes_into_another_instance_bit_identically() {
 #[test]
 fn instances_on_threads_match_sequential_runs_bit_for_bit() {
     let fmu = Fmu::load();
-    let cases: Vec<f64> = (0..8).map(|i| -0.9 + 0.25 * i as f64).collect();
+    let cases: Vec<f64> = (0..16).map(|i| -0.95 + 0.12 * i as f64).collect();
     let one = |u: f64| {
         let log = Log(Mutex::new(Vec::new()));
         let cb = callbacks(&log);
@@ -621,4 +621,45 @@ fn instances_on_threads_match_sequential_runs_bit_for_bit() {
         hs.into_iter().map(|h| h.join().unwrap()).collect()
     });
     assert_eq!(sequential, parallel);
+}
+
+/// Resident set size [bytes] of this process.
+fn rss_bytes() -> usize {
+    let statm = std::fs::read_to_string("/proc/self/statm").unwrap();
+    statm
+        .split_whitespace()
+        .nth(1)
+        .unwrap()
+        .parse::<usize>()
+        .unwrap()
+        * 4096
+}
+
+#[test]
+fn a_million_steps_with_changing_inputs_keep_memory_flat() {
+    let fmu = Fmu::load();
+    let log = Log(Mutex::new(Vec::new()));
+    let cb = callbacks(&log);
+    let c = fmu.ready(&cb, &[("cylinder.y_start", 0.15)]);
+    let (vrs, u) = (outputs(), [vr("u")]);
+    let mut out = vec![0.0; vrs.len()];
+    let h = 1e-5; // 10 s simulated: the stop time given in `ready`
+    let mut rss_early = 0;
+    for k in 0..1_000_000u32 {
+        let t = k as f64 * h;
+        let cmd = 0.3 * (2.0 * std::f64::consts::PI * t).sin();
+        assert_eq!(fmu.set_real(c, &u, &[cmd]), OK);
+        assert_eq!(fmu.do_step(c, t, h), OK, "step at {t}");
+        assert_eq!(fmu.get_real(c, &vrs, &mut out), OK);
+        assert!(out.iter().all(|v| v.is_finite()));
+        if k == 100_000 {
+            rss_early = rss_bytes();
+        }
+    }
+    let growth = rss_bytes() as i64 - rss_early as i64;
+    assert!(
+        growth < 256 * 1024,
+        "resident memory grew by {growth} bytes over 900,000 steps"
+    );
+    fmu.free(c);
 }

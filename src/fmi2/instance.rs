@@ -2,7 +2,7 @@
 //! reference, logging and FMU state, for any [`Model`]. Safe code only; `ffi.rs` calls in.
 
 use super::state_blob::{Reader, Writer};
-use super::{Causality, Model, Status, Variability, LOG_CATEGORIES};
+use super::{Causality, Model, Status, StepFailure, Variability, LOG_CATEGORIES};
 
 /// The states of the FMI 2.0 co-simulation state machine, as bits for call masks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -430,7 +430,7 @@ impl<M: Model> Instance<M> {
         };
         let mut lines: Vec<String> = Vec::new();
         let mut sink = |te: f64, what: &str| lines.push(format!("t = {te:.9} s: {what}"));
-        let result = model.do_step(
+        let mut result = model.do_step(
             &self.reals,
             t_end,
             if want_events { Some(&mut sink) } else { None },
@@ -439,6 +439,14 @@ impl<M: Model> Instance<M> {
         let reached = model.time();
         for l in &lines {
             self.log(Status::Ok, "logEvents", l);
+        }
+        // Never a NaN with fmi2OK, whatever the model did.
+        if let Some(v) = M::VARIABLES
+            .iter()
+            .find(|v| !self.reals[v.vr as usize].is_finite())
+        {
+            let value = self.reals[v.vr as usize];
+            result = Err(StepFailure(format!("output {} became {value}", v.name)));
         }
         match result {
             Ok(()) => {
@@ -578,6 +586,84 @@ impl<M: Model> Instance<M> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use crate::fmi2::{EventSink, Variable};
+
+    /// A model whose output turns NaN after t = 0.5 s: the layer must not pass it on as OK.
+    struct Faulty {
+        t: f64,
+    }
+    const FAULTY_VARS: &[Variable] = &[Variable {
+        vr: 0,
+        name: "out",
+        causality: Causality::Output,
+        variability: Variability::Continuous,
+        unit: "1",
+        start: 0.0,
+        min: f64::NEG_INFINITY,
+        min_exclusive: false,
+        max: f64::INFINITY,
+        description: "",
+    }];
+    impl Model for Faulty {
+        const MODEL_IDENTIFIER: &'static str = "Faulty";
+        const INSTANTIATION_TOKEN: &'static str = "{faulty}";
+        const VARIABLES: &'static [Variable] = FAULTY_VARS;
+        const DEFAULT_TOLERANCE: f64 = 1e-6;
+        fn initialize(_: &[f64], t: f64, _: f64) -> Result<Self, String> {
+            Ok(Faulty { t })
+        }
+        fn outputs(&self, r: &mut [f64]) {
+            r[0] = if self.t > 0.5 { f64::NAN } else { self.t };
+        }
+        fn time(&self) -> f64 {
+            self.t
+        }
+        fn do_step(&mut self, _: &[f64], t_end: f64, _: EventSink) -> Result<(), StepFailure> {
+            self.t = t_end;
+            Ok(())
+        }
+        fn save(&self, w: &mut Writer) {
+            w.f64(self.t);
+        }
+        fn restore(&mut self, r: &mut Reader) -> Result<(), String> {
+            self.t = r.finite("t")?;
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_non_finite_output_is_a_discard_with_terminated_never_ok() {
+        let logged = std::sync::Arc::new(std::sync::Mutex::new(Vec::<String>::new()));
+        let sink_log = logged.clone();
+        let sink: LogSink = Box::new(move |_, _, m| sink_log.lock().unwrap().push(m.to_string()));
+        let mut inst = Instance::<Faulty>::new("{faulty}", None, Some(sink), false)
+            .map_err(|e| e.1)
+            .unwrap();
+        assert_eq!(inst.enter_initialization_mode(), Status::Ok);
+        assert_eq!(inst.exit_initialization_mode(), Status::Ok);
+        let mut t = 0.0;
+        let mut last = Status::Ok;
+        while last == Status::Ok {
+            last = inst.do_step(t, 0.1);
+            t += 0.1;
+        }
+        assert_eq!(last, Status::Discard);
+        assert!(inst.terminated());
+        assert_eq!(inst.phase, Phase::StepFailed);
+        assert!(logged
+            .lock()
+            .unwrap()
+            .last()
+            .unwrap()
+            .contains("output out became NaN"));
+        assert_eq!(
+            inst.do_step(t, 0.1),
+            Status::Error,
+            "no stepping on after a failed step"
+        );
+        assert_eq!(inst.terminate(), Status::Ok);
+    }
 
     #[test]
     fn resource_uris_are_decoded() {
