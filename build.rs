@@ -28,8 +28,16 @@ const UNITS: &[Unit] = &[
     ("m3/(s.Pa)", [-1, 4, 1, 0], None),
 ];
 
+/// An enumeration type: name and items (name, description), valued 1, 2, ...
+struct EnumType {
+    name: String,
+    items: Vec<(String, String)>,
+}
+
 struct Var {
     vr: usize,
+    /// `Some(type)` for an Enumeration variable (Integer value-reference space).
+    enum_type: Option<usize>,
     name: String,
     causality: String,
     variability: String,
@@ -83,10 +91,30 @@ fn main() {
     let text = std::fs::read_to_string(SOURCE).expect("read the variable table");
     let mut keys = std::collections::BTreeMap::new();
     let mut vars: Vec<Var> = Vec::new();
+    let mut enums: Vec<EnumType> = Vec::new();
     for (i, raw) in text.lines().enumerate() {
         let line = i + 1;
         let l = raw.trim();
         if l.is_empty() || l.starts_with('#') {
+            continue;
+        }
+        if let Some(decl) = l.strip_prefix("enum ") {
+            let (name, items) = decl
+                .split_once('=')
+                .unwrap_or_else(|| fail(line, "expected enum Name = item: description; ..."));
+            let items = items
+                .split(';')
+                .map(|it| {
+                    let (n, d) = it
+                        .split_once(':')
+                        .unwrap_or_else(|| fail(line, "enum item needs name: description"));
+                    (n.trim().to_string(), d.trim().to_string())
+                })
+                .collect();
+            enums.push(EnumType {
+                name: name.trim().to_string(),
+                items,
+            });
             continue;
         }
         if !l.contains('|') {
@@ -103,10 +131,20 @@ fn main() {
         let vr: usize = f[0]
             .parse()
             .unwrap_or_else(|_| fail(line, "bad value reference"));
-        if vr != vars.len() {
+        let enum_type = f[4].strip_prefix("enum ").map(|t| {
+            enums
+                .iter()
+                .position(|e| e.name == t.trim())
+                .unwrap_or_else(|| fail(line, &format!("enumeration {t} is not declared")))
+        });
+        let expected = vars
+            .iter()
+            .filter(|v| v.enum_type.is_some() == enum_type.is_some())
+            .count();
+        if vr != expected {
             fail(
                 line,
-                &format!("value reference {vr} out of order: expected {}", vars.len()),
+                &format!("value reference {vr} out of order: expected {expected} (Real and Enumeration variables are numbered separately)"),
             );
         }
         let name = f[1].to_string();
@@ -130,6 +168,30 @@ fn main() {
             (c, v) => fail(line, &format!("unsupported causality/variability {c}/{v}")),
         }
         let unit = f[4].to_string();
+        if let Some(e) = enum_type {
+            if causality != "parameter" || !f[6].is_empty() || !f[7].is_empty() {
+                fail(line, "enumerations are parameters, without min/max");
+            }
+            if !enums[e].items.iter().any(|it| it.0 == f[5]) {
+                fail(
+                    line,
+                    &format!("start {} is not an item of {}", f[5], enums[e].name),
+                );
+            }
+            vars.push(Var {
+                vr,
+                enum_type,
+                name,
+                causality,
+                variability,
+                unit: String::new(),
+                start: Some(f[5].to_string()),
+                min: None,
+                max: None,
+                description: f[8].to_string(),
+            });
+            continue;
+        }
         if !UNITS.iter().any(|u| u.0 == unit) {
             fail(
                 line,
@@ -164,6 +226,7 @@ fn main() {
         }
         vars.push(Var {
             vr,
+            enum_type: None,
             name,
             causality,
             variability,
@@ -242,6 +305,25 @@ fn main() {
         let _ = writeln!(x, "    </Unit>");
     }
     let _ = writeln!(x, "  </UnitDefinitions>");
+    if !enums.is_empty() {
+        let _ = writeln!(x, "  <TypeDefinitions>");
+        for e in &enums {
+            let _ = writeln!(x, r#"    <SimpleType name="{}">"#, xml_escape(&e.name));
+            let _ = writeln!(x, "      <Enumeration>");
+            for (k, (n, d)) in e.items.iter().enumerate() {
+                let _ = writeln!(
+                    x,
+                    r#"        <Item name="{}" value="{}" description="{}"/>"#,
+                    xml_escape(n),
+                    k + 1,
+                    xml_escape(d)
+                );
+            }
+            let _ = writeln!(x, "      </Enumeration>");
+            let _ = writeln!(x, "    </SimpleType>");
+        }
+        let _ = writeln!(x, "  </TypeDefinitions>");
+    }
     let _ = writeln!(x, "  <LogCategories>");
     for (n, d) in LOG_CATEGORIES {
         let _ = writeln!(
@@ -272,6 +354,21 @@ fn main() {
             v.variability,
             xml_escape(&v.description)
         );
+        if let Some(e) = v.enum_type {
+            let et = &enums[e];
+            let k = et
+                .items
+                .iter()
+                .position(|it| Some(&it.0) == v.start.as_ref())
+                .unwrap_or(0)
+                + 1;
+            let _ = writeln!(
+                x,
+                "      <Enumeration declaredType=\"{}\" start=\"{k}\"/>\n    </ScalarVariable>",
+                xml_escape(&et.name)
+            );
+            continue;
+        }
         let mut attrs = format!(r#" unit="{}""#, xml_escape(&v.unit));
         if let Some((_, _, Some((d, _)))) = UNITS.iter().find(|u| u.0 == v.unit) {
             let _ = write!(attrs, r#" displayUnit="{}""#, xml_escape(d));
@@ -289,10 +386,12 @@ fn main() {
     }
     let _ = writeln!(x, "  </ModelVariables>");
     let _ = writeln!(x, "  <ModelStructure>");
+    // ModelStructure indices are 1-based positions in ModelVariables.
     let outputs: Vec<usize> = vars
         .iter()
-        .filter(|v| v.causality == "output")
-        .map(|v| v.vr + 1)
+        .enumerate()
+        .filter(|(_, v)| v.causality == "output")
+        .map(|(i, _)| i + 1)
         .collect();
     let _ = writeln!(x, "    <Outputs>");
     for i in &outputs {
@@ -333,8 +432,9 @@ fn main() {
         "pub const DEFAULT_STEP_SIZE: f64 = {:?};",
         number(0, "stepSize", &de[3])
     );
+    let reals: Vec<&Var> = vars.iter().filter(|v| v.enum_type.is_none()).collect();
     let _ = writeln!(r, "pub const VARIABLES: &[Variable] = &[");
-    for v in &vars {
+    for v in &reals {
         let causality = match v.causality.as_str() {
             "input" => "Causality::Input",
             "output" => "Causality::Output",
@@ -370,7 +470,7 @@ fn main() {
         "/// Value references, one constant per variable ([`VARIABLES`] index = value reference)."
     );
     let _ = writeln!(r, "pub mod vr {{");
-    for v in &vars {
+    for v in &reals {
         let _ = writeln!(
             r,
             "    /// `{}` [{}]: {}",
@@ -386,6 +486,52 @@ fn main() {
         );
     }
     let _ = writeln!(r, "}}");
+    let _ = writeln!(r, "/// Enumeration parameters (Integer value references).");
+    let _ = writeln!(r, "pub const ENUM_VARIABLES: &[EnumVariable] = &[");
+    for v in vars.iter().filter(|v| v.enum_type.is_some()) {
+        let et = &enums[v.enum_type.unwrap_or(0)];
+        let k = et
+            .items
+            .iter()
+            .position(|it| Some(&it.0) == v.start.as_ref())
+            .unwrap_or(0)
+            + 1;
+        let items: Vec<String> = et.items.iter().map(|i| format!("{:?}", i.0)).collect();
+        let _ = writeln!(
+            r,
+            "    EnumVariable {{ vr: {}, name: {:?}, type_name: {:?}, items: &[{}], start: {k}, description: {:?} }},",
+            v.vr,
+            v.name,
+            et.name,
+            items.join(", "),
+            v.description
+        );
+    }
+    let _ = writeln!(r, "];");
+    let _ = writeln!(
+        r,
+        "/// Integer value references of the enumeration parameters."
+    );
+    let _ = writeln!(r, "pub mod vr_enum {{");
+    for v in vars.iter().filter(|v| v.enum_type.is_some()) {
+        let _ = writeln!(r, "    /// `{}`: {}", v.name, v.description);
+        let _ = writeln!(
+            r,
+            "    pub const {}: usize = {};",
+            rust_const(&v.name),
+            v.vr
+        );
+    }
+    let _ = writeln!(r, "}}");
+    for e in &enums {
+        let _ = writeln!(r, "/// Items of the enumeration `{}`.", e.name);
+        let _ = writeln!(r, "pub mod {} {{", e.name.to_ascii_lowercase());
+        for (k, (n, d)) in e.items.iter().enumerate() {
+            let _ = writeln!(r, "    /// {d}");
+            let _ = writeln!(r, "    pub const {}: i32 = {};", rust_const(n), k + 1);
+        }
+        let _ = writeln!(r, "}}");
+    }
     let _ = writeln!(r, "/// modelDescription.xml generated from the same table.");
     let _ = writeln!(r, "pub const MODEL_DESCRIPTION_XML: &str = include_str!(concat!(env!(\"OUT_DIR\"), \"/modelDescription.xml\"));");
 

@@ -355,6 +355,38 @@ pub unsafe extern "C" fn fmi2SetReal(
     })
 }
 
+/// # Safety
+/// C ABI: `vr` and `value` hold `nvr` elements.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetInteger(
+    c: Component,
+    vr: *const ValueReference,
+    nvr: usize,
+    value: *mut c_int,
+) -> c_int {
+    with_instance(c, |inst| {
+        let vrs = non_null!(inst, "fmi2GetInteger", "vr", slice(vr, nvr));
+        let out = non_null!(inst, "fmi2GetInteger", "value", slice_mut(value, nvr));
+        inst.get_integer(vrs, out)
+    })
+}
+
+/// # Safety
+/// C ABI: `vr` and `value` hold `nvr` elements.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetInteger(
+    c: Component,
+    vr: *const ValueReference,
+    nvr: usize,
+    value: *const c_int,
+) -> c_int {
+    with_instance(c, |inst| {
+        let vrs = non_null!(inst, "fmi2SetInteger", "vr", slice(vr, nvr));
+        let vals = non_null!(inst, "fmi2SetInteger", "value", slice(value, nvr));
+        inst.set_integer(vrs, vals)
+    })
+}
+
 macro_rules! no_variables_of_kind {
     ($fn:ident, $name:literal, $kind:literal, $mask:expr, $val:ty) => {
         /// # Safety
@@ -378,13 +410,6 @@ macro_rules! no_variables_of_kind {
 }
 
 no_variables_of_kind!(
-    fmi2GetInteger,
-    "fmi2GetInteger",
-    "Integer",
-    allowed::GET,
-    *mut c_int
-);
-no_variables_of_kind!(
     fmi2GetBoolean,
     "fmi2GetBoolean",
     "Boolean",
@@ -397,13 +422,6 @@ no_variables_of_kind!(
     "String",
     allowed::GET,
     *mut FmiString
-);
-no_variables_of_kind!(
-    fmi2SetInteger,
-    "fmi2SetInteger",
-    "Integer",
-    allowed::SET,
-    *const c_int
 );
 no_variables_of_kind!(
     fmi2SetBoolean,

@@ -63,6 +63,7 @@ pub struct Snapshot<M> {
     terminated: bool,
     outputs_stale: bool,
     reals: Vec<f64>,
+    enums: Vec<i32>,
     model: Option<M>,
 }
 
@@ -73,6 +74,7 @@ pub struct Instance<M: Model> {
     categories: Vec<bool>,
     pub phase: Phase,
     reals: Vec<f64>,
+    enums: Vec<i32>,
     model: Option<M>,
     start_time: f64,
     stop_time: Option<f64>,
@@ -88,6 +90,10 @@ pub struct Instance<M: Model> {
 
 fn start_values<M: Model>() -> Vec<f64> {
     M::VARIABLES.iter().map(|v| v.start).collect()
+}
+
+fn enum_start_values<M: Model>() -> Vec<i32> {
+    M::ENUM_VARIABLES.iter().map(|v| v.start).collect()
 }
 
 /// Relative closeness of two communication points: float noise such as 1/60 s steps summed
@@ -148,6 +154,7 @@ impl<M: Model> Instance<M> {
             categories: vec![true; LOG_CATEGORIES.len()],
             phase: Phase::Instantiated,
             reals: start_values::<M>(),
+            enums: enum_start_values::<M>(),
             model: None,
             start_time: 0.0,
             stop_time: None,
@@ -265,7 +272,7 @@ impl<M: Model> Instance<M> {
 
     fn build_model(&self) -> Result<M, String> {
         let tol = self.tolerance.unwrap_or(M::DEFAULT_TOLERANCE);
-        M::initialize(&self.reals, self.start_time, tol)
+        M::initialize(&self.reals, &self.enums, self.start_time, tol)
     }
 
     pub fn exit_initialization_mode(&mut self) -> Status {
@@ -298,6 +305,7 @@ impl<M: Model> Instance<M> {
     pub fn reset(&mut self) -> Status {
         self.phase = Phase::Instantiated;
         self.reals = start_values::<M>();
+        self.enums = enum_start_values::<M>();
         self.model = None;
         self.start_time = 0.0;
         self.stop_time = None;
@@ -386,8 +394,48 @@ impl<M: Model> Instance<M> {
         Status::Ok
     }
 
-    /// fmi2Get/SetInteger, Boolean, String: this model has only Real variables, so any value
-    /// reference is unknown; an empty request is fine.
+    pub fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Status {
+        if let Err(s) = self.check_phase("fmi2GetInteger", allowed::GET) {
+            return s;
+        }
+        for (&vr, out) in vrs.iter().zip(values.iter_mut()) {
+            match self.enums.get(vr as usize) {
+                Some(&v) => *out = v,
+                None => return self.unknown_vr("fmi2GetInteger", "Integer", vr),
+            }
+        }
+        Status::Ok
+    }
+
+    /// Enumeration parameters are structural: settable before initialization ends only.
+    pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Status {
+        if let Err(s) = self.check_phase("fmi2SetInteger", allowed::SET) {
+            return s;
+        }
+        let initializing = matches!(self.phase, Phase::Instantiated | Phase::InitializationMode);
+        for (&vr, &value) in vrs.iter().zip(values) {
+            let Some(var) = M::ENUM_VARIABLES.get(vr as usize) else {
+                return self.unknown_vr("fmi2SetInteger", "Integer", vr);
+            };
+            if !initializing {
+                return self.error(&format!(
+                    "fmi2SetInteger: {} (vr {vr}) cannot be set: it is a fixed parameter and the instance is in state {:?}",
+                    var.name, self.phase
+                ));
+            }
+            if let Err(e) = var.check(value) {
+                return self.error(&format!("fmi2SetInteger: refused {e}; nothing was set"));
+            }
+        }
+        for (&vr, &value) in vrs.iter().zip(values) {
+            self.enums[vr as usize] = value;
+        }
+        self.outputs_stale = true;
+        Status::Ok
+    }
+
+    /// fmi2Get/SetBoolean, String: this model has no such variables, so any value reference
+    /// is unknown; an empty request is fine.
     pub fn no_such_variables(&self, function: &str, kind: &str, vrs: &[u32], mask: u8) -> Status {
         if let Err(s) = self.check_phase(function, mask) {
             return s;
@@ -491,6 +539,8 @@ impl<M: Model> Instance<M> {
         w.u8(self.terminated as u8);
         w.u8(self.outputs_stale as u8);
         w.f64s(&self.reals);
+        w.u32(self.enums.len() as u32);
+        self.enums.iter().for_each(|&e| w.u32(e as u32));
         match &self.model {
             Some(m) => {
                 w.u8(1);
@@ -530,11 +580,25 @@ impl<M: Model> Instance<M> {
         {
             return Err("state blob holds an invalid stop time or tolerance".into());
         }
+        let n_enums = r.u32()? as usize;
+        if n_enums != M::ENUM_VARIABLES.len() {
+            return Err(format!(
+                "state blob holds {n_enums} enumerations where {} are expected",
+                M::ENUM_VARIABLES.len()
+            ));
+        }
+        let mut enums = Vec::with_capacity(n_enums);
+        for var in M::ENUM_VARIABLES {
+            let e = r.u32()? as i32;
+            var.check(e).map_err(|e| format!("state blob: {e}"))?;
+            enums.push(e);
+        }
         let model = match r.u8()? {
             0 => None,
             1 => {
                 let mut m = M::initialize(
                     &reals,
+                    &enums,
                     start_time,
                     tolerance.unwrap_or(M::DEFAULT_TOLERANCE),
                 )
@@ -563,6 +627,7 @@ impl<M: Model> Instance<M> {
             terminated,
             outputs_stale,
             reals,
+            enums,
             model,
         })
     }
@@ -578,6 +643,7 @@ impl<M: Model> Instance<M> {
         self.terminated = s.terminated;
         self.outputs_stale = s.outputs_stale;
         self.reals = s.reals;
+        self.enums = s.enums;
         self.model = s.model;
         Ok(())
     }
@@ -587,7 +653,7 @@ impl<M: Model> Instance<M> {
 mod tests {
     use super::*;
 
-    use crate::fmi2::{EventSink, Variable};
+    use crate::fmi2::{EnumVariable, EventSink, Variable};
 
     /// A model whose output turns NaN after t = 0.5 s: the layer must not pass it on as OK.
     struct Faulty {
@@ -609,8 +675,9 @@ mod tests {
         const MODEL_IDENTIFIER: &'static str = "Faulty";
         const INSTANTIATION_TOKEN: &'static str = "{faulty}";
         const VARIABLES: &'static [Variable] = FAULTY_VARS;
+        const ENUM_VARIABLES: &'static [EnumVariable] = &[];
         const DEFAULT_TOLERANCE: f64 = 1e-6;
-        fn initialize(_: &[f64], t: f64, _: f64) -> Result<Self, String> {
+        fn initialize(_: &[f64], _: &[i32], t: f64, _: f64) -> Result<Self, String> {
             Ok(Faulty { t })
         }
         fn outputs(&self, r: &mut [f64]) {

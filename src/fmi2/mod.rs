@@ -52,6 +52,38 @@ pub struct Variable {
     pub description: &'static str,
 }
 
+/// One Enumeration parameter (an FMI Integer): values 1..=items.len().
+#[derive(Clone, Copy, Debug)]
+pub struct EnumVariable {
+    pub vr: u32,
+    pub name: &'static str,
+    pub type_name: &'static str,
+    pub items: &'static [&'static str],
+    pub start: i32,
+    pub description: &'static str,
+}
+
+impl EnumVariable {
+    /// Why `value` is not one of the items.
+    pub fn check(&self, value: i32) -> Result<(), String> {
+        if value >= 1 && value as usize <= self.items.len() {
+            return Ok(());
+        }
+        let list: Vec<String> = self
+            .items
+            .iter()
+            .enumerate()
+            .map(|(k, n)| format!("{} = {n}", k + 1))
+            .collect();
+        Err(format!(
+            "{} = {value} is not an item of {}: {}",
+            self.name,
+            self.type_name,
+            list.join(", ")
+        ))
+    }
+}
+
 impl Variable {
     /// Why `value` is not acceptable for this variable, naming the variable and the limit.
     pub fn check(&self, value: f64) -> Result<(), String> {
@@ -127,13 +159,20 @@ pub struct StepFailure(pub String);
 pub trait Model: Sized + Send + 'static {
     const MODEL_IDENTIFIER: &'static str;
     const INSTANTIATION_TOKEN: &'static str;
-    /// Indexed by value reference.
+    /// Real variables, indexed by value reference.
     const VARIABLES: &'static [Variable];
+    /// Enumeration parameters, indexed by (Integer) value reference.
+    const ENUM_VARIABLES: &'static [EnumVariable];
     const DEFAULT_TOLERANCE: f64;
 
     /// Builds the model from the variables' values (each already within its own limits):
     /// checks the constraints between variables and sets up the initial state at `start_time`.
-    fn initialize(reals: &[f64], start_time: f64, tolerance: f64) -> Result<Self, String>;
+    fn initialize(
+        reals: &[f64],
+        enums: &[i32],
+        start_time: f64,
+        tolerance: f64,
+    ) -> Result<Self, String>;
     /// Writes the model's outputs into `reals`; they are finite.
     fn outputs(&self, reals: &mut [f64]);
     /// Current model time [s].

@@ -7,7 +7,7 @@ pub mod variables;
 use crate::components::piston::PistonMode;
 use crate::components::spool_dynamics::SpoolMode;
 use crate::fmi2::state_blob::{Reader, Writer};
-use crate::fmi2::{EventSink, Model, StepFailure, Variable};
+use crate::fmi2::{EnumVariable, EventSink, Model, StepFailure, Variable};
 use crate::solver::{HybridSystem, Rosenbrock, Stats};
 use params::Params;
 use variables::vr;
@@ -223,9 +223,15 @@ impl Model for ServoCylinder {
     const MODEL_IDENTIFIER: &'static str = variables::MODEL_IDENTIFIER;
     const INSTANTIATION_TOKEN: &'static str = variables::INSTANTIATION_TOKEN;
     const VARIABLES: &'static [Variable] = variables::VARIABLES;
+    const ENUM_VARIABLES: &'static [EnumVariable] = variables::ENUM_VARIABLES;
     const DEFAULT_TOLERANCE: f64 = variables::DEFAULT_TOLERANCE;
 
-    fn initialize(reals: &[f64], start_time: f64, tolerance: f64) -> Result<Self, String> {
+    fn initialize(
+        reals: &[f64],
+        _enums: &[i32],
+        start_time: f64,
+        tolerance: f64,
+    ) -> Result<Self, String> {
         let p = Params::from_values(reals)?;
         let mut x = [0.0; N_STATES];
         (x[P_A], x[P_B], x[Y]) = (p.p_a_start, p.p_b_start, p.y_start);
