@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 
 import fmpy
-from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.simulation import instantiate_fmu
 from fmpy.validation import validate_fmu
@@ -142,11 +141,25 @@ def test_debug_logging_does_not_change_results(fmu_path, simulate_logged):
 def test_plot_result_renders_to_file(fmu_path, tmp_path):
     """fmpy.util.plot_result(result, filename=...) renders the result to an image file.
 
-    Note: fmpy 0.3.32 renders with plotly and writes the image with Kaleido
-    (figure.write_image), not with matplotlib; it needs the `plotly` and `kaleido`
-    packages (kaleido 0.2.1 ships its own headless Chromium).
+    fmpy 0.3.32's plot_result does not use matplotlib: it builds a plotly figure and
+    writes it with ``figure.write_image`` (Kaleido).  It therefore needs the ``plotly`` and
+    ``kaleido`` packages; kaleido 0.2.1 ships its own headless Chromium, so it works
+    offline (kaleido >= 1 needs a separately installed Chrome).  Verified with
+    plotly 5.24.1 + kaleido 0.2.1.
     """
     import fmpy.util
+
+    missing = []
+    for mod in ("plotly", "kaleido"):
+        try:
+            __import__(mod)
+        except ImportError:
+            missing.append(mod)
+    if missing:
+        pytest.fail(
+            f"fmpy.util.plot_result (fmpy {fmpy.__version__}) renders with plotly + Kaleido, "
+            f"not matplotlib; missing: {', '.join(missing)}. Install plotly==5.24.1 and "
+            "kaleido==0.2.1 (add them to tests/python/requirements.txt).", pytrace=False)
 
     r = fmpy.simulate_fmu(fmu_path)
     out = tmp_path / "servo_default.png"
