@@ -26,6 +26,12 @@ const UNITS: &[Unit] = &[
     ("m2/s", [0, 2, -1, 0], None),
     ("N.s/m", [1, 0, -1, 0], None),
     ("m3/(s.Pa)", [-1, 4, 1, 0], None),
+    ("1/m", [0, -1, 0, 0], None),
+    ("1/(m.s)", [0, -1, -1, 0], None),
+    ("s/m", [0, -1, 1, 0], None),
+    ("1/s", [0, 0, -1, 0], None),
+    ("s", [0, 0, 1, 0], None),
+    ("W", [1, 2, -3, 0], None),
 ];
 
 /// An enumeration type: name and items (name, description), valued 1, 2, ...

@@ -506,14 +506,29 @@ fn misuse_is_refused_with_a_message_and_the_instance_stays_usable() {
         .last()
         .unwrap()
         .contains("providesDirectionalDerivative = false"));
-    // Unknown Integer variable, unknown log category.
+    // Enumerations: readable; unknown VR refused; structural, so fixed after initialization.
     let gi = sym!(
         fmu,
         b"fmi2GetInteger",
         unsafe extern "C" fn(Comp, *const u32, usize, *mut c_int) -> Status
     );
-    let mut iv = [0];
-    assert_eq!(unsafe { gi(c, [0u32].as_ptr(), 1, iv.as_mut_ptr()) }, ERROR);
+    let si = sym!(
+        fmu,
+        b"fmi2SetInteger",
+        unsafe extern "C" fn(Comp, *const u32, usize, *const c_int) -> Status
+    );
+    let mut iv = [0, 0];
+    assert_eq!(unsafe { gi(c, [0u32, 1].as_ptr(), 2, iv.as_mut_ptr()) }, OK);
+    assert_eq!(iv, [1, 1], "ideal_source, open_loop");
+    assert_eq!(
+        unsafe { gi(c, [99u32].as_ptr(), 1, iv.as_mut_ptr()) },
+        ERROR
+    );
+    assert_eq!(unsafe { si(c, [0u32].as_ptr(), 1, [2].as_ptr()) }, ERROR);
+    assert!(lines(&log)
+        .last()
+        .unwrap()
+        .contains("supply.model (vr 0) cannot be set"));
     let dl = sym!(
         fmu,
         b"fmi2SetDebugLogging",
@@ -661,5 +676,26 @@ fn a_million_steps_with_changing_inputs_keep_memory_flat() {
         growth < 256 * 1024,
         "resident memory grew by {growth} bytes over 900,000 steps"
     );
+    fmu.free(c);
+}
+
+#[test]
+fn enumeration_values_are_checked_before_initialization() {
+    let fmu = Fmu::load();
+    let log = Log(Mutex::new(Vec::new()));
+    let cb = callbacks(&log);
+    let c = fmu.instantiate("servo", M::INSTANTIATION_TOKEN, &cb);
+    let si = sym!(
+        fmu,
+        b"fmi2SetInteger",
+        unsafe extern "C" fn(Comp, *const u32, usize, *const c_int) -> Status
+    );
+    assert_eq!(unsafe { si(c, [0u32].as_ptr(), 1, [7].as_ptr()) }, ERROR);
+    let last = lines(&log).last().unwrap().clone();
+    assert!(
+        last.contains("supply.model = 7 is not an item of SupplyModel: 1 = ideal_source, 2 = fixed_pump, 3 = compensated_pump"),
+        "{last}"
+    );
+    assert_eq!(unsafe { si(c, [0u32, 1].as_ptr(), 2, [2, 3].as_ptr()) }, OK);
     fmu.free(c);
 }

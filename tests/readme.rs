@@ -15,7 +15,7 @@ fn readme_variable_table_is_current() {
         .expect("end marker");
     assert_eq!(
         table,
-        variables_markdown(M::VARIABLES),
+        variables_markdown(M::VARIABLES, M::ENUM_VARIABLES),
         "regenerate with: cargo run --release --bin servo-fmu -- --variables-md"
     );
 }
@@ -29,5 +29,13 @@ fn model_description_and_table_agree() {
         let tag = format!("name=\"{}\" valueReference=\"{}\"", v.name, v.vr);
         assert!(xml.contains(&tag), "{tag}");
     }
-    assert_eq!(xml.matches("<ScalarVariable ").count(), M::VARIABLES.len());
+    for e in M::ENUM_VARIABLES {
+        let tag = format!("name=\"{}\" valueReference=\"{}\"", e.name, e.vr);
+        assert!(xml.contains(&tag), "{tag}");
+        assert!(xml.contains(&format!("<SimpleType name=\"{}\">", e.type_name)));
+    }
+    assert_eq!(
+        xml.matches("<ScalarVariable ").count(),
+        M::VARIABLES.len() + M::ENUM_VARIABLES.len()
+    );
 }

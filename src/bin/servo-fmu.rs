@@ -132,7 +132,10 @@ fn main() {
     if std::env::args().any(|a| a == "--variables-md") {
         print!(
             "{}",
-            servo_cylinder::fmi2::variables_markdown(ExportedModel::VARIABLES)
+            servo_cylinder::fmi2::variables_markdown(
+                ExportedModel::VARIABLES,
+                ExportedModel::ENUM_VARIABLES
+            )
         );
         return;
     }

@@ -2,8 +2,11 @@
 //! pure functions. Nothing here knows FMI or the integrator.
 
 pub mod chamber;
+pub mod controller;
 pub mod friction;
 pub mod orifice;
 pub mod piston;
+pub mod pump;
+pub mod relief_valve;
 pub mod spool_dynamics;
 pub mod spool_valve;

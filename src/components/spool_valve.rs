@@ -28,6 +28,8 @@ pub struct SpoolValve {
 pub struct PortFlows {
     pub q_a: f64,
     pub q_b: f64,
+    /// Flow drawn from port P [m³/s].
+    pub q_p: f64,
 }
 
 impl SpoolValve {
@@ -55,6 +57,7 @@ impl SpoolValve {
         PortFlows {
             q_a: q_pa - q_at,
             q_b: q_pb - q_bt,
+            q_p: q_pa + q_pb,
         }
     }
 }

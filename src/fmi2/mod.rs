@@ -114,7 +114,7 @@ impl Variable {
 }
 
 /// The variable table as Markdown (for the README; a test keeps the two equal).
-pub fn variables_markdown(vars: &[Variable]) -> String {
+pub fn variables_markdown(vars: &[Variable], enums: &[EnumVariable]) -> String {
     let mut s = String::from(
         "| name | causality | unit | start | min | max | description |\n|---|---|---|---|---|---|---|\n",
     );
@@ -143,6 +143,22 @@ pub fn variables_markdown(vars: &[Variable]) -> String {
             v.unit,
             lim(v.max),
             v.description
+        ));
+    }
+    for e in enums {
+        let items: Vec<String> = e
+            .items
+            .iter()
+            .enumerate()
+            .map(|(k, n)| format!("{} = `{n}`", k + 1))
+            .collect();
+        s.push_str(&format!(
+            "| `{}` | Parameter | enumeration {} | {} |  |  | {}: {} |\n",
+            e.name,
+            e.type_name,
+            e.items[(e.start - 1) as usize],
+            e.description,
+            items.join(", ")
         ));
     }
     s

@@ -4,12 +4,13 @@
 pub mod params;
 pub mod variables;
 
+use crate::components::controller::saturate_with_anti_windup;
 use crate::components::piston::PistonMode;
 use crate::components::spool_dynamics::SpoolMode;
 use crate::fmi2::state_blob::{Reader, Writer};
 use crate::fmi2::{EnumVariable, EventSink, Model, StepFailure, Variable};
 use crate::solver::{HybridSystem, Rosenbrock, Stats};
-use params::Params;
+use params::{Control, Params, Supply};
 use variables::vr;
 
 /// State indices.
@@ -19,7 +20,15 @@ pub const P_A: usize = 2;
 pub const P_B: usize = 3;
 pub const Y: usize = 4;
 pub const V: usize = 5;
-pub const N_STATES: usize = 6;
+/// Supply-volume pressure [Pa], relief-valve opening [Pa], pump stroke fraction [1].
+pub const P_SUP: usize = 6;
+pub const X_REL: usize = 7;
+pub const STROKE: usize = 8;
+/// Controller integrator ∫e [m·s], filtered demand y_d [m] and its rate v_d [m/s].
+pub const E_INT: usize = 9;
+pub const Y_D: usize = 10;
+pub const V_D: usize = 11;
+pub const N_STATES: usize = 12;
 
 /// Inputs, held constant over a communication step.
 #[derive(Clone, Copy, Debug)]
@@ -31,6 +40,8 @@ pub struct Inputs {
     /// Supply and tank pressure [Pa].
     pub p_s: f64,
     pub p_t: f64,
+    /// Position demand [m].
+    pub y_ref: f64,
 }
 
 impl Inputs {
@@ -40,6 +51,7 @@ impl Inputs {
             f_ext: r[vr::F_EXT],
             p_s: r[vr::P_S],
             p_t: r[vr::P_T],
+            y_ref: r[vr::Y_REF],
         }
     }
 }
@@ -53,22 +65,58 @@ pub struct Dynamics {
     pub piston_mode: PistonMode,
 }
 
-/// Algebraic quantities at a state, shared by the derivatives and the outputs.
+/// Algebraic quantities at a state, shared by the derivatives, events and outputs.
 struct Point {
+    /// Pressure at port P [Pa].
+    p_sup: f64,
+    /// Valve command applied [1] and the integrator rate of the controller [m].
+    u: f64,
+    e_rate: f64,
+    /// Demand acceleration of the reference filter [m/s²].
+    a_d: f64,
     q_a: f64,
     q_b: f64,
+    /// Flow drawn from port P [m³/s].
+    q_p: f64,
     /// Net hydraulic minus external force on the piston, + extending [N].
     f_app: f64,
 }
 
 impl Dynamics {
     fn point(&self, x: &[f64; N_STATES]) -> Point {
-        let i = &self.inputs;
-        let f = self.p.valve.flows(x[X_V], i.p_s, i.p_t, x[P_A], x[P_B]);
+        let (i, p) = (&self.inputs, &self.p);
+        let p_sup = if p.supply == Supply::IdealSource {
+            i.p_s
+        } else {
+            x[P_SUP]
+        };
+        let (u, e_rate, a_d) = match p.control {
+            Control::OpenLoop => (i.u, 0.0, 0.0),
+            Control::PidFeedforward => {
+                let (y_d, v_d) = (x[Y_D], x[V_D]);
+                let a_d = p.filter.acceleration(i.y_ref, y_d, v_d);
+                let v_f = p.ff_gain * p.feedforward.command(v_d, a_d, p_sup, i.p_t, i.f_ext);
+                let (u, rate) = p.pid.command(v_f, y_d - x[Y], x[E_INT], v_d - x[V]);
+                (u, rate, a_d)
+            }
+            Control::PiSpool => {
+                let e = i.y_ref - x[Y];
+                let x_max = p.spool.x_max;
+                let raw = p.kp_spool * e + p.ki_spool * x[E_INT];
+                let (x_ref, rate) = saturate_with_anti_windup(raw, x_max, e, p.ki_spool != 0.0);
+                (x_ref / x_max, rate, 0.0)
+            }
+        };
+        let f = p.valve.flows(x[X_V], p_sup, i.p_t, x[P_A], x[P_B]);
         Point {
+            p_sup,
+            u,
+            e_rate,
+            a_d,
             q_a: f.q_a,
             q_b: f.q_b,
-            f_app: x[P_A] * self.p.a_a - x[P_B] * self.p.a_b - i.f_ext,
+            q_p: f.q_p,
+            f_app: x[P_A] * p.a_a - x[P_B] * p.a_b - i.f_ext,
         }
     }
 
@@ -77,11 +125,51 @@ impl Dynamics {
         self.point(x).f_app
     }
 
-    /// (q_A, q_B, F_f) at `x`.
-    pub fn flows_and_friction(&self, x: &[f64; N_STATES]) -> (f64, f64, f64) {
-        let pt = self.point(x);
-        let (_, _, f_f) = self.p.piston.motion(self.piston_mode, x[V], pt.f_app);
-        (pt.q_a, pt.q_b, f_f)
+    /// (pump flow, relief flow) [m³/s] at supply pressure p_sup.
+    fn supply_flows(&self, x: &[f64; N_STATES], pt: &Point) -> (f64, f64) {
+        let p = &self.p;
+        let dp = pt.p_sup - self.inputs.p_t;
+        match p.supply {
+            Supply::IdealSource => (pt.q_p, 0.0),
+            Supply::FixedPump => (
+                p.pump.flow(1.0, dp),
+                p.relief.flow(x[X_REL], pt.p_sup, self.inputs.p_t),
+            ),
+            Supply::CompensatedPump => (
+                p.pump.flow(x[STROKE].clamp(0.0, 1.0), dp),
+                p.relief.flow(x[X_REL], pt.p_sup, self.inputs.p_t),
+            ),
+        }
+    }
+
+    /// Which states move in this configuration; the others are constants of the run.
+    pub fn active(&self) -> [bool; N_STATES] {
+        let pump = self.p.supply != Supply::IdealSource;
+        let ctrl = self.p.control;
+        [
+            true,
+            true,
+            true,
+            true,
+            true,
+            true,
+            pump,
+            pump,
+            self.p.supply == Supply::CompensatedPump,
+            ctrl != Control::OpenLoop,
+            ctrl == Control::PidFeedforward,
+            ctrl == Control::PidFeedforward,
+        ]
+    }
+
+    /// The pressure level of this configuration [Pa], for scales.
+    fn pressure_scale(&self) -> f64 {
+        let p = &self.p;
+        match p.supply {
+            Supply::IdealSource => self.inputs.p_s,
+            _ => p.relief.p_crack.max(p.compensator.p_cut_off),
+        }
+        .max(1e5)
     }
 }
 
@@ -111,6 +199,27 @@ impl HybridSystem<N_STATES> for Dynamics {
         // Piston, eq. 2.1d with friction and stops.
         let (dy, dv, _) = p.piston.motion(self.piston_mode, x[V], pt.f_app);
         (dx[Y], dx[V]) = (dy, dv);
+        // Supply: pump and relief valve into the supply volume (seed 000 §2.6).
+        let (q_pump, q_relief) = self.supply_flows(x, &pt);
+        (dx[P_SUP], dx[X_REL], dx[STROKE]) = match p.supply {
+            Supply::IdealSource => (0.0, 0.0, 0.0),
+            _ => (
+                p.fluid
+                    .pressure_rate(pt.p_sup, p.v_supply, q_pump - q_relief - pt.q_p),
+                p.relief.opening_rate(x[X_REL], pt.p_sup),
+                if p.supply == Supply::CompensatedPump {
+                    p.compensator.stroke_rate(x[STROKE], pt.p_sup)
+                } else {
+                    0.0
+                },
+            ),
+        };
+        // Controller: integrator and demand filter.
+        dx[E_INT] = pt.e_rate;
+        (dx[Y_D], dx[V_D]) = match p.control {
+            Control::PidFeedforward => (x[V_D], pt.a_d),
+            _ => (0.0, 0.0),
+        };
     }
 
     fn events(&self, x: &[f64; N_STATES], g: &mut dyn FnMut(f64)) {
@@ -123,7 +232,7 @@ impl HybridSystem<N_STATES> for Dynamics {
         let f_app = self.applied_force(x);
         let piston = &self.p.piston;
         // Normalised so that the Illinois iteration sees comparable magnitudes.
-        let f_scale = (self.inputs.p_s * self.p.a_a).max(1.0);
+        let f_scale = self.pressure_scale() * self.p.a_a;
         let v_scale = self.velocity_scale();
         match self.piston_mode {
             PistonMode::SlidingPos | PistonMode::SlidingNeg => {
@@ -143,7 +252,7 @@ impl HybridSystem<N_STATES> for Dynamics {
 
     fn settle(&mut self, x: &mut [f64; N_STATES]) -> Option<String> {
         let (spool0, piston0) = (self.spool_mode, self.piston_mode);
-        let x_ref = self.p.spool.reference(self.inputs.u);
+        let x_ref = self.p.spool.reference(self.point(x).u);
         let (mut xv, mut vv) = (x[X_V], x[V_V]);
         self.spool_mode = self
             .p
@@ -171,20 +280,34 @@ impl HybridSystem<N_STATES> for Dynamics {
     }
 
     fn admissible(&self, x: &[f64; N_STATES]) -> bool {
-        x[P_A] > 0.0 && x[P_B] > 0.0
+        x[P_A] > 0.0 && x[P_B] > 0.0 && (self.p.supply == Supply::IdealSource || x[P_SUP] > 0.0)
     }
 
     fn scale(&self) -> [f64; N_STATES] {
         let s = &self.p.spool;
-        let p_scale = self.inputs.p_s.max(1e5);
+        let (ps, stroke, vs) = (
+            self.pressure_scale(),
+            self.p.piston.stroke,
+            self.velocity_scale(),
+        );
         [
             s.x_max,
             s.x_max * s.omega,
-            p_scale,
-            p_scale,
-            self.p.piston.stroke,
-            self.velocity_scale(),
+            ps,
+            ps,
+            stroke,
+            vs,
+            ps,
+            ps,
+            1.0,
+            stroke,
+            stroke,
+            vs,
         ]
+    }
+
+    fn active(&self) -> [bool; N_STATES] {
+        Dynamics::active(self)
     }
 }
 
@@ -193,7 +316,8 @@ impl Dynamics {
     fn velocity_scale(&self) -> f64 {
         let p = &self.p;
         let o = p.valve.orifice;
-        let q_max = o.cd * p.valve.w_a * p.spool.x_max * (2.0 * self.inputs.p_s / o.rho).sqrt();
+        let q_max =
+            o.cd * p.valve.w_a * p.spool.x_max * (2.0 * self.pressure_scale() / o.rho).sqrt();
         (q_max / p.a_a).max(1e-6)
     }
 }
@@ -228,13 +352,19 @@ impl Model for ServoCylinder {
 
     fn initialize(
         reals: &[f64],
-        _enums: &[i32],
+        enums: &[i32],
         start_time: f64,
         tolerance: f64,
     ) -> Result<Self, String> {
-        let p = Params::from_values(reals)?;
+        let p = Params::from_values(reals, enums)?;
         let mut x = [0.0; N_STATES];
         (x[P_A], x[P_B], x[Y]) = (p.p_a_start, p.p_b_start, p.y_start);
+        x[P_SUP] = if p.supply == Supply::IdealSource {
+            reals[vr::P_S]
+        } else {
+            p.p_supply_start
+        };
+        (x[STROKE], x[Y_D]) = (1.0, p.y_start);
         let mut sys = Dynamics {
             p,
             inputs: Inputs::from_values(reals),
@@ -251,15 +381,28 @@ impl Model for ServoCylinder {
     }
 
     fn outputs(&self, r: &mut [f64]) {
-        let (q_a, q_b, f_f) = self.sys.flows_and_friction(&self.x);
-        r[vr::Y] = self.x[Y];
-        r[vr::V] = self.x[V];
-        r[vr::P_A] = self.x[P_A];
-        r[vr::P_B] = self.x[P_B];
-        r[vr::Q_A] = q_a;
-        r[vr::Q_B] = q_b;
-        r[vr::X_V] = self.x[X_V];
+        let (sys, x) = (&self.sys, &self.x);
+        let pt = sys.point(x);
+        let (_, _, f_f) = sys.p.piston.motion(sys.piston_mode, x[V], pt.f_app);
+        let (q_pump, q_relief) = sys.supply_flows(x, &pt);
+        r[vr::Y] = x[Y];
+        r[vr::V] = x[V];
+        r[vr::P_A] = x[P_A];
+        r[vr::P_B] = x[P_B];
+        r[vr::Q_A] = pt.q_a;
+        r[vr::Q_B] = pt.q_b;
+        r[vr::X_V] = x[X_V];
         r[vr::F_F] = f_f;
+        r[vr::U_VALVE] = pt.u;
+        r[vr::Y_D] = match sys.p.control {
+            Control::OpenLoop => x[Y],
+            Control::PidFeedforward => x[Y_D],
+            Control::PiSpool => sys.inputs.y_ref,
+        };
+        r[vr::P_SUPPLY] = pt.p_sup;
+        r[vr::Q_PUMP] = q_pump;
+        r[vr::Q_RELIEF] = q_relief;
+        r[vr::P_HYD] = (pt.p_sup - sys.inputs.p_t) * q_pump;
     }
 
     fn time(&self) -> f64 {

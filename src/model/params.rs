@@ -1,16 +1,51 @@
 //! The model's parameters, read from the variable values and checked against each other
 //! (each value is already within its own min/max when it gets here).
 
-use super::variables::vr;
+use super::variables::{controlmode, supplymodel, vr, vr_enum};
 use crate::components::chamber::Fluid;
+use crate::components::controller::{Feedforward, Pid, ReferenceFilter};
 use crate::components::friction::Friction;
 use crate::components::orifice::Orifice;
 use crate::components::piston::Piston;
+use crate::components::pump::{Compensator, Pump};
+use crate::components::relief_valve::ReliefValve;
 use crate::components::spool_dynamics::SpoolDynamics;
 use crate::components::spool_valve::SpoolValve;
 
+/// What feeds port P.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Supply {
+    IdealSource,
+    FixedPump,
+    CompensatedPump,
+}
+
+/// Where the valve command comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Control {
+    OpenLoop,
+    PidFeedforward,
+    PiSpool,
+}
+
 #[derive(Clone, Copy, Debug)]
 pub struct Params {
+    pub supply: Supply,
+    pub control: Control,
+    pub pump: Pump,
+    pub compensator: Compensator,
+    pub relief: ReliefValve,
+    /// Supply volume [m³] and its initial pressure [Pa].
+    pub v_supply: f64,
+    pub p_supply_start: f64,
+    pub pid: Pid,
+    pub feedforward: Feedforward,
+    /// Weight of the feedforward [1].
+    pub ff_gain: f64,
+    pub filter: ReferenceFilter,
+    /// PI on the spool demand: [m/m], [m/(m·s)].
+    pub kp_spool: f64,
+    pub ki_spool: f64,
     pub valve: SpoolValve,
     pub spool: SpoolDynamics,
     pub piston: Piston,
@@ -29,8 +64,60 @@ pub struct Params {
 }
 
 impl Params {
-    pub fn from_values(r: &[f64]) -> Result<Self, String> {
+    pub fn from_values(r: &[f64], e: &[i32]) -> Result<Self, String> {
+        let supply = match e[vr_enum::SUPPLY_MODEL] {
+            supplymodel::FIXED_PUMP => Supply::FixedPump,
+            supplymodel::COMPENSATED_PUMP => Supply::CompensatedPump,
+            _ => Supply::IdealSource,
+        };
+        let control = match e[vr_enum::CONTROL_MODE] {
+            controlmode::PID_FEEDFORWARD => Control::PidFeedforward,
+            controlmode::PI_SPOOL => Control::PiSpool,
+            _ => Control::OpenLoop,
+        };
+        let (cd, rho, x_max) = (r[vr::VALVE_CD], r[vr::FLUID_RHO], r[vr::VALVE_X_MAX]);
+        // Seed 000 valve gains: Q = C_v u sqrt(Δp) with C_v = C_d w x_max sqrt(2/ρ).
+        let cv = |w: f64| cd * w * x_max * (2.0 / rho).sqrt();
         let p = Params {
+            supply,
+            control,
+            pump: Pump {
+                displacement: r[vr::PUMP_D],
+                speed: r[vr::PUMP_N],
+                c_leak: r[vr::PUMP_C_LEAK],
+            },
+            compensator: Compensator {
+                p_cut_in: r[vr::PUMP_P_CUT_IN],
+                p_cut_off: r[vr::PUMP_P_CUT_OFF],
+                tau: r[vr::PUMP_TAU],
+            },
+            relief: ReliefValve {
+                p_crack: r[vr::RELIEF_P_CRACK],
+                gradient: r[vr::RELIEF_K],
+                tau: r[vr::RELIEF_TAU],
+            },
+            v_supply: r[vr::SUPPLY_V],
+            p_supply_start: r[vr::SUPPLY_P_START],
+            pid: Pid {
+                kp: r[vr::CONTROL_KP],
+                ki: r[vr::CONTROL_KI],
+                kd: r[vr::CONTROL_KD],
+            },
+            feedforward: Feedforward {
+                a_a: r[vr::CYLINDER_A_A],
+                a_b: r[vr::CYLINDER_A_B],
+                cv_a: cv(r[vr::VALVE_W_A]),
+                cv_b: cv(r[vr::VALVE_W_B]),
+                m: r[vr::CONTROL_FF_M],
+                b: r[vr::CONTROL_FF_B],
+                f0: r[vr::CONTROL_FF_F0],
+            },
+            ff_gain: r[vr::CONTROL_FF_GAIN],
+            filter: ReferenceFilter {
+                omega: r[vr::CONTROL_OMEGA_REF],
+            },
+            kp_spool: r[vr::CONTROL_KP_SPOOL],
+            ki_spool: r[vr::CONTROL_KI_SPOOL],
             valve: SpoolValve {
                 w_a: r[vr::VALVE_W_A],
                 w_b: r[vr::VALVE_W_B],
@@ -99,6 +186,13 @@ impl Params {
             return Err(format!(
                 "friction.F_c = {} N exceeds friction.F_s = {} N; the Tustin law needs Coulomb friction at most the breakaway level",
                 f.f_c, f.f_s
+            ));
+        }
+        if p.supply == Supply::CompensatedPump && p.compensator.p_cut_off <= p.compensator.p_cut_in
+        {
+            return Err(format!(
+                "pump.p_cut_off = {} Pa must lie above pump.p_cut_in = {} Pa",
+                p.compensator.p_cut_off, p.compensator.p_cut_in
             ));
         }
         Ok(p)

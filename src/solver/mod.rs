@@ -26,6 +26,11 @@ pub trait HybridSystem<const N: usize> {
     fn admissible(&self, x: &[f64; N]) -> bool;
     /// Magnitude of each state, for absolute tolerances (atol_i = rtol · scale_i).
     fn scale(&self) -> [f64; N];
+    /// States that move in this configuration. The others have zero derivative: their
+    /// Jacobian columns are skipped and they do not enter the error norm.
+    fn active(&self) -> [bool; N] {
+        [true; N]
+    }
 }
 
 /// The largest event value at `x` (positive once any event function has crossed zero).

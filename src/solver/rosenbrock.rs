@@ -89,7 +89,8 @@ impl Rosenbrock {
         let mut jac = [[0.0; N]; N];
         let mut xp = *x;
         let mut fp = [0.0; N];
-        for j in 0..N {
+        let active = sys.active();
+        for j in (0..N).filter(|&j| active[j]) {
             let d = 1.5e-8 * x[j].abs().max(scale[j]);
             xp[j] = x[j] + d;
             sys.rhs(&xp, &mut fp);
@@ -99,7 +100,7 @@ impl Rosenbrock {
             xp[j] = x[j];
         }
         self.stats.jacobians += 1;
-        self.stats.rhs_evals += N as u64;
+        self.stats.rhs_evals += active.iter().filter(|a| **a).count() as u64;
         jac
     }
 
@@ -150,6 +151,8 @@ impl Rosenbrock {
         }
         let mut xn = *x;
         let mut err = 0.0;
+        let active = sys.active();
+        let mut n_active = 0;
         for i in 0..N {
             let (mut inc, mut e) = (0.0, 0.0);
             for s in 0..4 {
@@ -157,10 +160,13 @@ impl Rosenbrock {
                 e += (B[s] - B_HAT[s]) * k[s][i];
             }
             xn[i] += inc;
-            let sc = self.rtol * (scale[i] + x[i].abs().max(xn[i].abs()));
-            err += (e / sc).powi(2);
+            if active[i] {
+                let sc = self.rtol * (scale[i] + x[i].abs().max(xn[i].abs()));
+                err += (e / sc).powi(2);
+                n_active += 1;
+            }
         }
-        Some((xn, (err / N as f64).sqrt()))
+        Some((xn, (err / n_active.max(1) as f64).sqrt()))
     }
 
     /// Integrates `sys` from (t, x) to `t_end`, switching modes on the way; `log` hears of

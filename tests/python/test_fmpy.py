@@ -8,6 +8,7 @@ starts plotly's Kaleido renderer, ~1 s).
 from __future__ import annotations
 
 import math
+import pathlib
 import xml.etree.ElementTree as ET
 import zipfile
 
@@ -19,7 +20,8 @@ from fmpy.fmi1 import FMICallException
 from fmpy.simulation import instantiate_fmu
 from fmpy.validation import validate_fmu
 
-OUTPUTS = ["y", "v", "p_A", "p_B", "q_A", "q_B", "x_v", "F_f"]
+OUTPUTS = ["y", "v", "p_A", "p_B", "q_A", "q_B", "x_v", "F_f",
+           "u_valve", "y_d", "p_supply", "q_pump", "q_relief", "P_hyd"]
 STROKE = 0.3        # cylinder.stroke start value [m]
 P_S = 21e6          # p_S start value [Pa]
 P_T = 1e5           # p_T start value [Pa]
@@ -176,8 +178,11 @@ def test_start_values_and_limits_match_the_binary(unzipdir, model_description):
     and the next double below) and above the declared max, leaves the value unchanged
     when it refuses, and accepts the start value itself."""
     md = model_description
-    settable = [v for v in md.modelVariables if v.causality in ("parameter", "input")]
-    assert len(settable) == 34, f"{len(settable)} parameters+inputs (variables.txt has 4 + 30)"
+    settable = [v for v in md.modelVariables if v.causality in ("parameter", "input") and v.type == "Real"]
+    table = (pathlib.Path(__file__).resolve().parents[2] / "modelDescription" / "variables.txt").read_text()
+    rows = [l.split("|") for l in table.splitlines() if "|" in l and not l.lstrip().startswith("#")]
+    expected = [r[1].strip() for r in rows if r[2].strip() in ("parameter", "input") and not r[4].strip().startswith("enum")]
+    assert [v.name for v in settable] == expected, "Real parameters+inputs differ from variables.txt"
     problems = []
     for var in settable:
         start = float(var.start)
@@ -317,6 +322,13 @@ def test_model_description_matches_variables_txt(model_description, repo_root):
     problems = []
     for v in md.modelVariables:
         row = rows[v.name]
+        if v.type == "Enumeration":
+            # unit column "enum <Type>", start an item name, items numbered from 1
+            items = [it.name for it in v.declaredType.items]
+            if (row["unit"] != f"enum {v.declaredType.name}" or v.valueReference != row["vr"]
+                    or items[int(v.start) - 1] != row["start"] or v.causality != row["causality"]):
+                problems.append(f"{v.name}: enumeration {v.declaredType.name} start {v.start} vs {row}")
+            continue
         if v.valueReference != row["vr"] or v.causality != row["causality"] or v.unit != row["unit"]:
             problems.append(f"{v.name}: vr/causality/unit {v.valueReference}/{v.causality}/{v.unit} vs {row}")
         if row["start"] and float(v.start) != float(row["start"]):
@@ -349,15 +361,16 @@ def test_display_units(model_description):
         d = units[unit][disp]
         assert d.factor == pytest.approx(factor, rel=1e-15) and d.offset == 0.0
     counts = {u: 0 for u in want}
-    for v in md.modelVariables:
+    for v in (v for v in md.modelVariables if v.type == "Real"):
         assert v.unit is not None, f"{v.name} has no unit"
         assert v.unit in units, f"{v.name}: unit {v.unit} not in UnitDefinitions"
         if v.unit in want:
             counts[v.unit] += 1
             assert v.displayUnit == want[v.unit][0], f"{v.name} [{v.unit}] displayUnit {v.displayUnit!r}"
-    # p_S, p_T, p_A, p_B, p_A_start, p_B_start, fluid.beta | y, x_v, 8 valve and 2 cylinder
-    # lengths | q_A, q_B
-    assert counts == {"Pa": 7, "m": 12, "m3/s": 2}, counts
+    # as many as variables.txt declares with these units
+    table = (pathlib.Path(__file__).resolve().parents[2] / "modelDescription" / "variables.txt").read_text()
+    units_txt = [l.split("|")[4].strip() for l in table.splitlines() if "|" in l and not l.lstrip().startswith("#")]
+    assert counts == {u: units_txt.count(u) for u in want}, counts
 
 
 # ----------------------------------------------------------------------------- inputs

@@ -1,0 +1,152 @@
+//! Position controllers (seed 000 §2.4–2.5): the seed's feedforward + PID on the LVDT
+//! position, and a plain PI whose output is a spool-position demand (the Hopsan-style loop).
+//!
+//! Commands are normalised valve commands u ∈ [−1, 1] (the seed's voltage V scaled so that
+//! u = 1 is full opening). Both loops clamp their integrator while the output is saturated
+//! and the error would drive it further (anti-windup by conditional integration).
+
+/// Second-order, critically damped state-variable filter on the position demand: gives the
+/// smooth y_d, v_d = ẏ_d (2.14a) and a_d = ÿ_d (2.14b) the feedforward needs.
+#[derive(Clone, Copy, Debug)]
+pub struct ReferenceFilter {
+    /// Natural frequency ω_f [rad/s].
+    pub omega: f64,
+}
+
+impl ReferenceFilter {
+    /// a_d = ω_f² (y_ref − y_d) − 2 ω_f v_d [m/s²].
+    pub fn acceleration(&self, y_ref: f64, y_d: f64, v_d: f64) -> f64 {
+        self.omega * self.omega * (y_ref - y_d) - 2.0 * self.omega * v_d
+    }
+}
+
+/// The feedforward of seed 000 eq. 2.21a,b: the command that moves the piston at v_d with
+/// acceleration a_d for incompressible oil and an ideal valve, given a model of the load.
+#[derive(Clone, Copy, Debug)]
+pub struct Feedforward {
+    /// Piston areas A_a1 (cap), A_a2 (rod) [m²].
+    pub a_a: f64,
+    pub a_b: f64,
+    /// Valve gains C_vA, C_vB: Q = C_v u sqrt(Δp) [m³/(s·Pa^½)].
+    pub cv_a: f64,
+    pub cv_b: f64,
+    /// The controller's model of the moving mass [kg], viscous friction [N·s/m] and
+    /// friction level F0 [N] (eq. 2.17).
+    pub m: f64,
+    pub b: f64,
+    pub f0: f64,
+}
+
+impl Feedforward {
+    /// S = A_a1³/C_vA² + A_a2³/C_vB² (seed 000 §2.4).
+    pub fn s(&self) -> f64 {
+        self.a_a.powi(3) / (self.cv_a * self.cv_a) + self.a_b.powi(3) / (self.cv_b * self.cv_b)
+    }
+
+    /// V_f [1] for demand velocity v_d [m/s] and acceleration a_d [m/s²] against supply p_p,
+    /// tank p_t [Pa] and the load f_l [N] (+ opposing extension; the seed's k_s y_d). Eq. 2.21a
+    /// for v_d ≥ 0, eq. 2.21b (with the "+" of seed-models.md pitfall 9) for v_d < 0. A demand
+    /// the supply cannot drive saturates at full opening in the direction of v_d.
+    pub fn command(&self, v_d: f64, a_d: f64, p_p: f64, p_t: f64, f_l: f64) -> f64 {
+        if v_d == 0.0 {
+            return 0.0;
+        }
+        let load = self.m * a_d + self.b * v_d + f_l;
+        let den = if v_d > 0.0 {
+            p_p * self.a_a - p_t * self.a_b - (load + self.f0)
+        } else {
+            p_p * self.a_b - p_t * self.a_a + (load - self.f0)
+        };
+        if den <= 0.0 {
+            return v_d.signum();
+        }
+        (v_d * (self.s() / den).sqrt()).clamp(-1.0, 1.0)
+    }
+}
+
+/// PID feedback (eq. 2.15b) V_b = k_p e + k_i ∫e + k_d ė on e = y_d − y (2.15c).
+#[derive(Clone, Copy, Debug)]
+pub struct Pid {
+    /// Gains [1/m], [1/(m·s)], [s/m].
+    pub kp: f64,
+    pub ki: f64,
+    pub kd: f64,
+}
+
+/// A saturating output u = clip(raw, −limit, limit) and the integrator rate that keeps it
+/// from winding up: de_int/dt = e, except 0 while saturated with e pushing further out.
+pub fn saturate_with_anti_windup(raw: f64, limit: f64, e: f64, integrating: bool) -> (f64, f64) {
+    let u = raw.clamp(-limit, limit);
+    let winding =
+        (raw > limit && e * (raw.signum()) > 0.0) || (raw < -limit && e * raw.signum() > 0.0);
+    let rate = if integrating && !winding { e } else { 0.0 };
+    (u, rate)
+}
+
+impl Pid {
+    /// (u, d∫e/dt): command u = clip(V_f + V_b, ±1) with the integrator held while saturated.
+    pub fn command(&self, v_f: f64, e: f64, e_int: f64, e_dot: f64) -> (f64, f64) {
+        let raw = v_f + self.kp * e + self.ki * e_int + self.kd * e_dot;
+        saturate_with_anti_windup(raw, 1.0, e, self.ki != 0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ff() -> Feedforward {
+        Feedforward {
+            a_a: 3e-3,
+            a_b: 2e-3,
+            cv_a: 1e-5,
+            cv_b: 0.7e-5,
+            m: 100.0,
+            b: 2000.0,
+            f0: 300.0,
+        }
+    }
+
+    #[test]
+    fn c21_feedforward_reproduces_the_steady_orifice_flows() {
+        // Apply V_f and check the force balance of the turbulent valve (2.16a, 2.5a).
+        let f = ff();
+        let (pp, pt, fl) = (21e6, 1e5, 4000.0);
+        for v_d in [0.05, 0.2, -0.05, -0.2] {
+            let v = f.command(v_d, 0.0, pp, pt, fl);
+            assert!(v * v_d > 0.0 && v.abs() < 1.0);
+            let (p1, p2) = if v_d > 0.0 {
+                (
+                    pp - (v_d * f.a_a / (f.cv_a * v)).powi(2),
+                    pt + (v_d * f.a_b / (f.cv_b * v)).powi(2),
+                )
+            } else {
+                (
+                    pt + (v_d * f.a_a / (f.cv_a * v)).powi(2),
+                    pp - (v_d * f.a_b / (f.cv_b * v)).powi(2),
+                )
+            };
+            let force = p1 * f.a_a - p2 * f.a_b;
+            let needed = f.b * v_d + fl + f.f0 * v_d.signum();
+            assert!(
+                (force - needed).abs() < 1e-6 * pp * f.a_a,
+                "v_d {v_d}: {force} vs {needed}"
+            );
+        }
+        // Faster than full opening can drive, or a load the supply cannot move: saturated.
+        assert_eq!(f.command(20.0, 0.0, pp, pt, fl), 1.0);
+        assert_eq!(f.command(0.01, 0.0, pp, pt, 1e5), 1.0);
+        assert_eq!(f.command(-0.01, 0.0, pp, pt, -1e5), -1.0);
+    }
+
+    #[test]
+    fn anti_windup_holds_the_integrator_only_when_pushing_outward() {
+        assert_eq!(saturate_with_anti_windup(1.5, 1.0, 0.1, true), (1.0, 0.0));
+        assert_eq!(saturate_with_anti_windup(1.5, 1.0, -0.1, true), (1.0, -0.1));
+        assert_eq!(
+            saturate_with_anti_windup(-2.0, 1.0, -0.1, true),
+            (-1.0, 0.0)
+        );
+        assert_eq!(saturate_with_anti_windup(0.5, 1.0, 0.1, true), (0.5, 0.1));
+    }
+}
