@@ -182,7 +182,7 @@ impl HybridSystem<N_STATES> for Dynamics {
             SpoolMode::Free => (
                 x[V_V],
                 p.spool
-                    .acceleration(p.spool.reference(self.inputs.u), x[X_V], x[V_V]),
+                    .acceleration(p.spool.reference(pt.u), x[X_V], x[V_V]),
             ),
             _ => (0.0, 0.0),
         };
@@ -223,13 +223,14 @@ impl HybridSystem<N_STATES> for Dynamics {
     }
 
     fn events(&self, x: &[f64; N_STATES], g: &mut dyn FnMut(f64)) {
-        let x_ref = self.p.spool.reference(self.inputs.u);
+        let pt = self.point(x);
+        let x_ref = self.p.spool.reference(pt.u);
         self.p
             .spool
             .events(self.spool_mode, x[X_V], x_ref, &mut |v| {
                 g(v / self.p.spool.x_max)
             });
-        let f_app = self.applied_force(x);
+        let f_app = pt.f_app;
         let piston = &self.p.piston;
         // Normalised so that the Illinois iteration sees comparable magnitudes.
         let f_scale = self.pressure_scale() * self.p.a_a;
@@ -403,6 +404,7 @@ impl Model for ServoCylinder {
         r[vr::Q_PUMP] = q_pump;
         r[vr::Q_RELIEF] = q_relief;
         r[vr::P_HYD] = (pt.p_sup - sys.inputs.p_t) * q_pump;
+        r[vr::Q_P] = pt.q_p;
     }
 
     fn time(&self) -> f64 {

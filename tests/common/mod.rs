@@ -23,11 +23,27 @@ pub struct Sim {
 impl Sim {
     /// Instantiated, set up with `tol`, parameters/start values applied, initialized.
     pub fn new(values: &[(&str, f64)], tol: f64) -> Sim {
+        Sim::with_modes(&[], values, tol)
+    }
+
+    /// As [`Sim::new`], with enumeration parameters set by item number first.
+    pub fn with_modes(enums: &[(&str, i32)], values: &[(&str, f64)], tol: f64) -> Sim {
         let mut inst = Instance::<M>::new(M::INSTANTIATION_TOKEN, None, None, false)
             .map_err(|e| e.1)
             .unwrap();
         assert_eq!(inst.setup_experiment(Some(tol), 0.0, None), Status::Ok);
         assert_eq!(inst.enter_initialization_mode(), Status::Ok);
+        for (n, v) in enums {
+            let e = M::ENUM_VARIABLES
+                .iter()
+                .find(|e| e.name == *n)
+                .expect("enumeration");
+            assert_eq!(
+                inst.set_integer(&[e.vr], &[*v]),
+                Status::Ok,
+                "setting {n} = {v}"
+            );
+        }
         for (n, v) in values {
             assert_eq!(
                 inst.set_real(&[vr(n)], &[*v]),
