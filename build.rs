@@ -32,6 +32,7 @@ const UNITS: &[Unit] = &[
     ("1/s", [0, 0, -1, 0], None),
     ("s", [0, 0, 1, 0], None),
     ("W", [1, 2, -3, 0], None),
+    ("N/m", [1, 0, -2, 0], None),
 ];
 
 /// An enumeration type: name and items (name, description), valued 1, 2, ...
@@ -184,6 +185,12 @@ fn main() {
                     &format!("start {} is not an item of {}", f[5], enums[e].name),
                 );
             }
+            let items: Vec<String> = enums[e]
+                .items
+                .iter()
+                .enumerate()
+                .map(|(k, (n, d))| format!("{} = {n} ({d})", k + 1))
+                .collect();
             vars.push(Var {
                 vr,
                 enum_type,
@@ -194,7 +201,7 @@ fn main() {
                 start: Some(f[5].to_string()),
                 min: None,
                 max: None,
-                description: f[8].to_string(),
+                description: format!("{}: {}", f[8], items.join("; ")),
             });
             continue;
         }
@@ -311,25 +318,6 @@ fn main() {
         let _ = writeln!(x, "    </Unit>");
     }
     let _ = writeln!(x, "  </UnitDefinitions>");
-    if !enums.is_empty() {
-        let _ = writeln!(x, "  <TypeDefinitions>");
-        for e in &enums {
-            let _ = writeln!(x, r#"    <SimpleType name="{}">"#, xml_escape(&e.name));
-            let _ = writeln!(x, "      <Enumeration>");
-            for (k, (n, d)) in e.items.iter().enumerate() {
-                let _ = writeln!(
-                    x,
-                    r#"        <Item name="{}" value="{}" description="{}"/>"#,
-                    xml_escape(n),
-                    k + 1,
-                    xml_escape(d)
-                );
-            }
-            let _ = writeln!(x, "      </Enumeration>");
-            let _ = writeln!(x, "    </SimpleType>");
-        }
-        let _ = writeln!(x, "  </TypeDefinitions>");
-    }
     let _ = writeln!(x, "  <LogCategories>");
     for (n, d) in LOG_CATEGORIES {
         let _ = writeln!(
@@ -361,6 +349,8 @@ fn main() {
             xml_escape(&v.description)
         );
         if let Some(e) = v.enum_type {
+            // An Integer with min/max rather than an Enumeration: libcosim (0.0.6) does not
+            // list Enumeration variables at all, so a libcosim user could not choose a mode.
             let et = &enums[e];
             let k = et
                 .items
@@ -370,8 +360,8 @@ fn main() {
                 + 1;
             let _ = writeln!(
                 x,
-                "      <Enumeration declaredType=\"{}\" start=\"{k}\"/>\n    </ScalarVariable>",
-                xml_escape(&et.name)
+                "      <Integer start=\"{k}\" min=\"1\" max=\"{}\"/>\n    </ScalarVariable>",
+                et.items.len()
             );
             continue;
         }

@@ -32,7 +32,11 @@ fn model_description_and_table_agree() {
     for e in M::ENUM_VARIABLES {
         let tag = format!("name=\"{}\" valueReference=\"{}\"", e.name, e.vr);
         assert!(xml.contains(&tag), "{tag}");
-        assert!(xml.contains(&format!("<SimpleType name=\"{}\">", e.type_name)));
+        assert!(xml.contains(&format!(
+            "<Integer start=\"{}\" min=\"1\" max=\"{}\"/>",
+            e.start,
+            e.items.len()
+        )));
     }
     assert_eq!(
         xml.matches("<ScalarVariable ").count(),

@@ -146,19 +146,14 @@ pub fn variables_markdown(vars: &[Variable], enums: &[EnumVariable]) -> String {
         ));
     }
     for e in enums {
-        let items: Vec<String> = e
-            .items
-            .iter()
-            .enumerate()
-            .map(|(k, n)| format!("{} = `{n}`", k + 1))
-            .collect();
         s.push_str(&format!(
-            "| `{}` | Parameter | enumeration {} | {} |  |  | {}: {} |\n",
+            "| `{}` | Parameter | Integer ({}) | {} = `{}` | 1 | {} | {} |\n",
             e.name,
             e.type_name,
+            e.start,
             e.items[(e.start - 1) as usize],
-            e.description,
-            items.join(", ")
+            e.items.len(),
+            e.description
         ));
     }
     s

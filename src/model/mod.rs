@@ -95,7 +95,9 @@ impl Dynamics {
             Control::PidFeedforward => {
                 let (y_d, v_d) = (x[Y_D], x[V_D]);
                 let a_d = p.filter.acceleration(i.y_ref, y_d, v_d);
-                let v_f = p.ff_gain * p.feedforward.command(v_d, a_d, p_sup, i.p_t, i.f_ext);
+                // The load the feedforward expects: the external force and the spring (k_s y_d).
+                let f_l = i.f_ext + p.k_load * y_d;
+                let v_f = p.ff_gain * p.feedforward.command(v_d, a_d, p_sup, i.p_t, f_l);
                 let (u, rate) = p.pid.command(v_f, y_d - x[Y], x[E_INT], v_d - x[V]);
                 (u, rate, a_d)
             }
@@ -116,7 +118,7 @@ impl Dynamics {
             q_a: f.q_a,
             q_b: f.q_b,
             q_p: f.q_p,
-            f_app: x[P_A] * p.a_a - x[P_B] * p.a_b - i.f_ext,
+            f_app: x[P_A] * p.a_a - x[P_B] * p.a_b - i.f_ext - p.k_load * x[Y],
         }
     }
 

@@ -37,6 +37,8 @@ pub struct Params {
     pub relief: ReliefValve,
     /// Supply volume [m³] and its initial pressure [Pa].
     pub v_supply: f64,
+    /// Load spring to ground [N/m], relaxed at y = 0.
+    pub k_load: f64,
     pub p_supply_start: f64,
     pub pid: Pid,
     pub feedforward: Feedforward,
@@ -97,6 +99,7 @@ impl Params {
                 tau: r[vr::RELIEF_TAU],
             },
             v_supply: r[vr::SUPPLY_V],
+            k_load: r[vr::LOAD_K],
             p_supply_start: r[vr::SUPPLY_P_START],
             pid: Pid {
                 kp: r[vr::CONTROL_KP],

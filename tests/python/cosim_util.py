@@ -194,7 +194,7 @@ def run_libcosim(
         step: communication step size in seconds (whole number of ns).
         stop: stop time in seconds; must be a whole number of steps, > 0.
             Start time is always 0.
-        start_values: ``{name: value}`` for Real parameters/inputs (or any Real
+        start_values: ``{name: value}`` for Real (or Integer/Enumeration) parameters/inputs (or any Real
             variable libcosim accepts), applied as initial values before
             initialization.
         outputs: names of Real variables to record at every communication point.
@@ -272,7 +272,13 @@ def run_libcosim(
     if real_inputs_at is not None:
         initial.update(real_inputs_at(0.0))
     for name, value in initial.items():
-        if not execution.real_initial_value(index, vr_of(name), float(value)):
+        v = variables.get(name)
+        if v is not None and v.type == CosimVariableType.INTEGER.value:
+            # Enumerations arrive as Integer variables in libcosim.
+            ok = execution.integer_initial_value(index, int(v.reference), int(value))
+        else:
+            ok = execution.real_initial_value(index, vr_of(name), float(value))
+        if not ok:
             raise RuntimeError(f"cannot set initial value {name}={value!r}: {get_last_error_message()}")
 
     def collect(n_samples: int) -> dict[str, np.ndarray]:

@@ -322,12 +322,12 @@ def test_model_description_matches_variables_txt(model_description, repo_root):
     problems = []
     for v in md.modelVariables:
         row = rows[v.name]
-        if v.type == "Enumeration":
-            # unit column "enum <Type>", start an item name, items numbered from 1
-            items = [it.name for it in v.declaredType.items]
-            if (row["unit"] != f"enum {v.declaredType.name}" or v.valueReference != row["vr"]
-                    or items[int(v.start) - 1] != row["start"] or v.causality != row["causality"]):
-                problems.append(f"{v.name}: enumeration {v.declaredType.name} start {v.start} vs {row}")
+        if v.type == "Integer":
+            # an "enum <Type>" row: an Integer 1..n whose description names the items
+            if (not row["unit"].startswith("enum ") or v.valueReference != row["vr"]
+                    or f"{v.start} = {row['start']} (" not in v.description or v.causality != row["causality"]
+                    or int(v.min) != 1):
+                problems.append(f"{v.name}: Integer {v.start} [{v.min}, {v.max}] vs {row}")
             continue
         if v.valueReference != row["vr"] or v.causality != row["causality"] or v.unit != row["unit"]:
             problems.append(f"{v.name}: vr/causality/unit {v.valueReference}/{v.causality}/{v.unit} vs {row}")
