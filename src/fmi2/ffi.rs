@@ -627,29 +627,59 @@ pub extern "C" fn fmi2GetDirectionalDerivative(
     })
 }
 
+/// # Safety
+/// C ABI: `vr`, `order` and `value` hold `nvr` elements.
 #[no_mangle]
-pub extern "C" fn fmi2SetRealInputDerivatives(
+pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     c: Component,
-    _vr: *const ValueReference,
-    _nvr: usize,
-    _order: *const c_int,
-    _value: *const f64,
+    vr: *const ValueReference,
+    nvr: usize,
+    order: *const c_int,
+    value: *const f64,
 ) -> c_int {
     with_instance(c, |inst| {
-        inst.error("fmi2SetRealInputDerivatives: not supported (canInterpolateInputs = false)")
+        let vrs = non_null!(inst, "fmi2SetRealInputDerivatives", "vr", slice(vr, nvr));
+        let orders = non_null!(
+            inst,
+            "fmi2SetRealInputDerivatives",
+            "order",
+            slice(order, nvr)
+        );
+        let vals = non_null!(
+            inst,
+            "fmi2SetRealInputDerivatives",
+            "value",
+            slice(value, nvr)
+        );
+        inst.set_input_derivatives(vrs, orders, vals)
     })
 }
 
+/// # Safety
+/// C ABI: `vr`, `order` and `value` hold `nvr` elements.
 #[no_mangle]
-pub extern "C" fn fmi2GetRealOutputDerivatives(
+pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     c: Component,
-    _vr: *const ValueReference,
-    _nvr: usize,
-    _order: *const c_int,
-    _value: *mut f64,
+    vr: *const ValueReference,
+    nvr: usize,
+    order: *const c_int,
+    value: *mut f64,
 ) -> c_int {
     with_instance(c, |inst| {
-        inst.error("fmi2GetRealOutputDerivatives: not supported (maxOutputDerivativeOrder = 0)")
+        let vrs = non_null!(inst, "fmi2GetRealOutputDerivatives", "vr", slice(vr, nvr));
+        let orders = non_null!(
+            inst,
+            "fmi2GetRealOutputDerivatives",
+            "order",
+            slice(order, nvr)
+        );
+        let out = non_null!(
+            inst,
+            "fmi2GetRealOutputDerivatives",
+            "value",
+            slice_mut(value, nvr)
+        );
+        inst.get_output_derivatives(vrs, orders, out)
     })
 }
 

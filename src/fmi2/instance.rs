@@ -63,6 +63,7 @@ pub struct Snapshot<M> {
     terminated: bool,
     outputs_stale: bool,
     reals: Vec<f64>,
+    input_rates: Vec<f64>,
     enums: Vec<i32>,
     model: Option<M>,
 }
@@ -74,6 +75,10 @@ pub struct Instance<M: Model> {
     categories: Vec<bool>,
     pub phase: Phase,
     reals: Vec<f64>,
+    /// First derivatives of the inputs set by fmi2SetRealInputDerivatives (by VR).
+    input_rates: Vec<f64>,
+    /// Scratch for fmi2GetRealOutputDerivatives (no allocation per call).
+    output_rates: Vec<f64>,
     enums: Vec<i32>,
     model: Option<M>,
     start_time: f64,
@@ -154,6 +159,8 @@ impl<M: Model> Instance<M> {
             categories: vec![true; LOG_CATEGORIES.len()],
             phase: Phase::Instantiated,
             reals: start_values::<M>(),
+            input_rates: vec![0.0; M::VARIABLES.len()],
+            output_rates: vec![0.0; M::VARIABLES.len()],
             enums: enum_start_values::<M>(),
             model: None,
             start_time: 0.0,
@@ -305,6 +312,7 @@ impl<M: Model> Instance<M> {
     pub fn reset(&mut self) -> Status {
         self.phase = Phase::Instantiated;
         self.reals = start_values::<M>();
+        self.input_rates.iter_mut().for_each(|r| *r = 0.0);
         self.enums = enum_start_values::<M>();
         self.model = None;
         self.start_time = 0.0;
@@ -387,6 +395,8 @@ impl<M: Model> Instance<M> {
         }
         for (&vr, &value) in vrs.iter().zip(values) {
             self.reals[vr as usize] = value;
+            // A new value without a new derivative is held constant over the next step.
+            self.input_rates[vr as usize] = 0.0;
         }
         if initializing {
             self.outputs_stale = true;
@@ -446,6 +456,73 @@ impl<M: Model> Instance<M> {
         }
     }
 
+    /// fmi2SetRealInputDerivatives: first-order derivatives of inputs for the next steps.
+    pub fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> Status {
+        let f = "fmi2SetRealInputDerivatives";
+        if let Err(s) = self.check_phase(f, allowed::SET) {
+            return s;
+        }
+        for ((&vr, &order), &value) in vrs.iter().zip(orders).zip(values) {
+            let Some(var) = M::VARIABLES.get(vr as usize) else {
+                return self.unknown_vr(f, "Real", vr);
+            };
+            if var.causality != Causality::Input {
+                return self.error(&format!("{f}: {} (vr {vr}) is not an input", var.name));
+            }
+            if order != 1 {
+                return self.error(&format!(
+                    "{f}: order {order} for {} is not supported; this FMU interpolates inputs to first order",
+                    var.name
+                ));
+            }
+            if !value.is_finite() {
+                return self.error(&format!(
+                    "{f}: refused d{}/dt = {value}; nothing was set",
+                    var.name
+                ));
+            }
+        }
+        for (&vr, &value) in vrs.iter().zip(values) {
+            self.input_rates[vr as usize] = value;
+        }
+        Status::Ok
+    }
+
+    /// fmi2GetRealOutputDerivatives: first time derivatives of outputs, from the model.
+    pub fn get_output_derivatives(
+        &mut self,
+        vrs: &[u32],
+        orders: &[i32],
+        values: &mut [f64],
+    ) -> Status {
+        let f = "fmi2GetRealOutputDerivatives";
+        if let Err(s) = self.check_phase(f, allowed::STATUS) {
+            return s;
+        }
+        for (&vr, &order) in vrs.iter().zip(orders) {
+            let Some(var) = M::VARIABLES.get(vr as usize) else {
+                return self.unknown_vr(f, "Real", vr);
+            };
+            if var.causality != Causality::Output || order != 1 {
+                return self.error(&format!(
+                    "{f}: {} (vr {vr}) order {order}: only first derivatives of outputs are provided (maxOutputDerivativeOrder = 1)",
+                    var.name
+                ));
+            }
+        }
+        let Some(model) = self.model.as_ref() else {
+            return self.error(&format!("{f}: no model (internal error)"));
+        };
+        model.output_derivatives(&mut self.output_rates);
+        for (&vr, out) in vrs.iter().zip(values.iter_mut()) {
+            *out = self.output_rates[vr as usize];
+        }
+        if values.iter().any(|v| !v.is_finite()) {
+            return self.error(&format!("{f}: a derivative is not finite"));
+        }
+        Status::Ok
+    }
+
     pub fn do_step(&mut self, t: f64, h: f64) -> Status {
         if let Err(s) = self.check_phase("fmi2DoStep", allowed::DO_STEP) {
             return s;
@@ -480,6 +557,7 @@ impl<M: Model> Instance<M> {
         let mut sink = |te: f64, what: &str| lines.push(format!("t = {te:.9} s: {what}"));
         let mut result = model.do_step(
             &self.reals,
+            &self.input_rates,
             t_end,
             if want_events { Some(&mut sink) } else { None },
         );
@@ -539,6 +617,7 @@ impl<M: Model> Instance<M> {
         w.u8(self.terminated as u8);
         w.u8(self.outputs_stale as u8);
         w.f64s(&self.reals);
+        w.f64s(&self.input_rates);
         w.u32(self.enums.len() as u32);
         self.enums.iter().for_each(|&e| w.u32(e as u32));
         match &self.model {
@@ -563,6 +642,10 @@ impl<M: Model> Instance<M> {
         let terminated = r.u8()? != 0;
         let outputs_stale = r.u8()? != 0;
         let reals = r.f64s(M::VARIABLES.len())?;
+        let input_rates = r.f64s(M::VARIABLES.len())?;
+        if input_rates.iter().any(|v| !v.is_finite()) {
+            return Err("state blob holds a non-finite input derivative".into());
+        }
         for (var, &value) in M::VARIABLES.iter().zip(&reals) {
             if var.causality == Causality::Output {
                 if !value.is_finite() {
@@ -627,6 +710,7 @@ impl<M: Model> Instance<M> {
             terminated,
             outputs_stale,
             reals,
+            input_rates,
             enums,
             model,
         })
@@ -643,6 +727,7 @@ impl<M: Model> Instance<M> {
         self.terminated = s.terminated;
         self.outputs_stale = s.outputs_stale;
         self.reals = s.reals;
+        self.input_rates = s.input_rates;
         self.enums = s.enums;
         self.model = s.model;
         Ok(())
@@ -683,10 +768,19 @@ mod tests {
         fn outputs(&self, r: &mut [f64]) {
             r[0] = if self.t > 0.5 { f64::NAN } else { self.t };
         }
+        fn output_derivatives(&self, r: &mut [f64]) {
+            r[0] = 1.0;
+        }
         fn time(&self) -> f64 {
             self.t
         }
-        fn do_step(&mut self, _: &[f64], t_end: f64, _: EventSink) -> Result<(), StepFailure> {
+        fn do_step(
+            &mut self,
+            _: &[f64],
+            _: &[f64],
+            t_end: f64,
+            _: EventSink,
+        ) -> Result<(), StepFailure> {
             self.t = t_end;
             Ok(())
         }

@@ -186,11 +186,20 @@ pub trait Model: Sized + Send + 'static {
     ) -> Result<Self, String>;
     /// Writes the model's outputs into `reals`; they are finite.
     fn outputs(&self, reals: &mut [f64]);
+    /// Writes the first time derivative of every output into `rates` (by value reference).
+    fn output_derivatives(&self, rates: &mut [f64]);
     /// Current model time [s].
     fn time(&self) -> f64;
-    /// Advances from `time()` to `t_end` with the inputs found in `reals`. `event` is told of
-    /// mode switches when the master wants to see them.
-    fn do_step(&mut self, reals: &[f64], t_end: f64, event: EventSink) -> Result<(), StepFailure>;
+    /// Advances from `time()` to `t_end` with the inputs found in `reals`, moving linearly at
+    /// `input_rates` (by value reference; 0 where the master gave no derivative). `event` is
+    /// told of mode switches when the master wants to see them.
+    fn do_step(
+        &mut self,
+        reals: &[f64],
+        input_rates: &[f64],
+        t_end: f64,
+        event: EventSink,
+    ) -> Result<(), StepFailure>;
     /// Appends the dynamic state (everything `initialize` does not rebuild from `reals`).
     fn save(&self, out: &mut state_blob::Writer);
     /// Restores what `save` wrote into a model freshly built by `initialize`; checks it.

@@ -30,8 +30,8 @@ pub const Y_D: usize = 10;
 pub const V_D: usize = 11;
 pub const N_STATES: usize = 12;
 
-/// Inputs, held constant over a communication step.
-#[derive(Clone, Copy, Debug)]
+/// Input values at one instant.
+#[derive(Clone, Copy, Debug, Default)]
 pub struct Inputs {
     /// Valve command [1].
     pub u: f64,
@@ -42,17 +42,62 @@ pub struct Inputs {
     pub p_t: f64,
     /// Position demand [m].
     pub y_ref: f64,
+    /// Imposed rod position [m] and velocity [m/s] (motion_input causality).
+    pub y_in: f64,
+    pub v_in: f64,
 }
 
-impl Inputs {
-    fn from_values(r: &[f64]) -> Self {
-        Inputs {
-            u: r[vr::U],
-            f_ext: r[vr::F_EXT],
-            p_s: r[vr::P_S],
-            p_t: r[vr::P_T],
-            y_ref: r[vr::Y_REF],
+/// The inputs over a communication step: the values the master set at t0, moving at the
+/// rates it gave with fmi2SetRealInputDerivatives (zero-order hold when it gave none). The
+/// imposed position moves with the imposed velocity unless its own rate was given.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct InputTrack {
+    pub t0: f64,
+    pub value: Inputs,
+    pub rate: Inputs,
+}
+
+impl InputTrack {
+    fn from_values(t0: f64, r: &[f64], d: &[f64]) -> Self {
+        let pick = |a: &[f64]| Inputs {
+            u: a[vr::U],
+            f_ext: a[vr::F_EXT],
+            p_s: a[vr::P_S],
+            p_t: a[vr::P_T],
+            y_ref: a[vr::Y_REF],
+            y_in: a[vr::Y_IN],
+            v_in: a[vr::V_IN],
+        };
+        let mut rate = pick(d);
+        if rate.y_in == 0.0 {
+            rate.y_in = r[vr::V_IN];
         }
+        InputTrack {
+            t0,
+            value: pick(r),
+            rate,
+        }
+    }
+
+    /// The inputs at time t (linear in t: exact for the first-order interpolation of FMI).
+    pub fn at(&self, t: f64) -> Inputs {
+        let (v, r, dt) = (&self.value, &self.rate, t - self.t0);
+        Inputs {
+            u: v.u + r.u * dt,
+            f_ext: v.f_ext + r.f_ext * dt,
+            p_s: v.p_s + r.p_s * dt,
+            p_t: v.p_t + r.p_t * dt,
+            y_ref: v.y_ref + r.y_ref * dt,
+            y_in: v.y_in + r.y_in * dt,
+            v_in: v.v_in + r.v_in * dt,
+        }
+    }
+
+    fn moving(&self) -> bool {
+        let r = &self.rate;
+        [r.u, r.f_ext, r.p_s, r.p_t, r.y_ref, r.y_in, r.v_in]
+            .iter()
+            .any(|&v| v != 0.0)
     }
 }
 
@@ -60,13 +105,18 @@ impl Inputs {
 #[derive(Clone, Debug)]
 pub struct Dynamics {
     pub p: Params,
-    pub inputs: Inputs,
+    pub inputs: InputTrack,
     pub spool_mode: SpoolMode,
     pub piston_mode: PistonMode,
 }
 
 /// Algebraic quantities at a state, shared by the derivatives, events and outputs.
 struct Point {
+    /// The inputs at this instant.
+    i: Inputs,
+    /// Piston position [m] and velocity [m/s]: the states, or the imposed motion.
+    y: f64,
+    v: f64,
     /// Pressure at port P [Pa].
     p_sup: f64,
     /// Valve command applied [1] and the integrator rate of the controller [m].
@@ -83,8 +133,14 @@ struct Point {
 }
 
 impl Dynamics {
-    fn point(&self, x: &[f64; N_STATES]) -> Point {
-        let (i, p) = (&self.inputs, &self.p);
+    fn point(&self, t: f64, x: &[f64; N_STATES]) -> Point {
+        let p = &self.p;
+        let i = self.inputs.at(t);
+        let (y, v) = if p.motion_input {
+            (i.y_in.clamp(0.0, p.piston.stroke), i.v_in)
+        } else {
+            (x[Y], x[V])
+        };
         let p_sup = if p.supply == Supply::IdealSource {
             i.p_s
         } else {
@@ -98,11 +154,11 @@ impl Dynamics {
                 // The load the feedforward expects: the external force and the spring (k_s y_d).
                 let f_l = i.f_ext + p.k_load * y_d;
                 let v_f = p.ff_gain * p.feedforward.command(v_d, a_d, p_sup, i.p_t, f_l);
-                let (u, rate) = p.pid.command(v_f, y_d - x[Y], x[E_INT], v_d - x[V]);
+                let (u, rate) = p.pid.command(v_f, y_d - y, x[E_INT], v_d - v);
                 (u, rate, a_d)
             }
             Control::PiSpool => {
-                let e = i.y_ref - x[Y];
+                let e = i.y_ref - y;
                 let x_max = p.spool.x_max;
                 let raw = p.kp_spool * e + p.ki_spool * x[E_INT];
                 let (x_ref, rate) = saturate_with_anti_windup(raw, x_max, e, p.ki_spool != 0.0);
@@ -111,6 +167,9 @@ impl Dynamics {
         };
         let f = p.valve.flows(x[X_V], p_sup, i.p_t, x[P_A], x[P_B]);
         Point {
+            i,
+            y,
+            v,
             p_sup,
             u,
             e_rate,
@@ -118,28 +177,31 @@ impl Dynamics {
             q_a: f.q_a,
             q_b: f.q_b,
             q_p: f.q_p,
-            f_app: x[P_A] * p.a_a - x[P_B] * p.a_b - i.f_ext - p.k_load * x[Y],
+            f_app: x[P_A] * p.a_a - x[P_B] * p.a_b - i.f_ext - p.k_load * y,
         }
     }
 
-    /// Applied force on the piston at `x` [N].
-    pub fn applied_force(&self, x: &[f64; N_STATES]) -> f64 {
-        self.point(x).f_app
+    /// Friction force [N] at a point: the piston's mode decides (stuck, stop, sliding); an
+    /// imposed motion slides in the direction of its velocity.
+    fn friction(&self, pt: &Point) -> f64 {
+        if self.p.motion_input {
+            let dir = if pt.v == 0.0 { 0.0 } else { pt.v.signum() };
+            return self.p.piston.friction.sliding(pt.v, dir);
+        }
+        self.p.piston.motion(self.piston_mode, pt.v, pt.f_app).2
     }
 
     /// (pump flow, relief flow) [m³/s] at supply pressure p_sup.
     fn supply_flows(&self, x: &[f64; N_STATES], pt: &Point) -> (f64, f64) {
         let p = &self.p;
-        let dp = pt.p_sup - self.inputs.p_t;
+        let p_t = pt.i.p_t;
+        let dp = pt.p_sup - p_t;
         match p.supply {
             Supply::IdealSource => (pt.q_p, 0.0),
-            Supply::FixedPump => (
-                p.pump.flow(1.0, dp),
-                p.relief.flow(x[X_REL], pt.p_sup, self.inputs.p_t),
-            ),
+            Supply::FixedPump => (p.pump.flow(1.0, dp), p.relief.flow(x[X_REL], pt.p_sup, p_t)),
             Supply::CompensatedPump => (
                 p.pump.flow(x[STROKE].clamp(0.0, 1.0), dp),
-                p.relief.flow(x[X_REL], pt.p_sup, self.inputs.p_t),
+                p.relief.flow(x[X_REL], pt.p_sup, p_t),
             ),
         }
     }
@@ -148,13 +210,14 @@ impl Dynamics {
     pub fn active(&self) -> [bool; N_STATES] {
         let pump = self.p.supply != Supply::IdealSource;
         let ctrl = self.p.control;
+        let own_motion = !self.p.motion_input;
         [
             true,
             true,
             true,
             true,
-            true,
-            true,
+            own_motion,
+            own_motion,
             pump,
             pump,
             self.p.supply == Supply::CompensatedPump,
@@ -168,7 +231,7 @@ impl Dynamics {
     fn pressure_scale(&self) -> f64 {
         let p = &self.p;
         match p.supply {
-            Supply::IdealSource => self.inputs.p_s,
+            Supply::IdealSource => self.inputs.value.p_s,
             _ => p.relief.p_crack.max(p.compensator.p_cut_off),
         }
         .max(1e5)
@@ -176,9 +239,9 @@ impl Dynamics {
 }
 
 impl HybridSystem<N_STATES> for Dynamics {
-    fn rhs(&self, x: &[f64; N_STATES], dx: &mut [f64; N_STATES]) {
+    fn rhs(&self, t: f64, x: &[f64; N_STATES], dx: &mut [f64; N_STATES]) {
         let p = &self.p;
-        let pt = self.point(x);
+        let pt = self.point(t, x);
         // Spool, second order with stroke limits.
         (dx[X_V], dx[V_V]) = match self.spool_mode {
             SpoolMode::Free => (
@@ -189,18 +252,22 @@ impl HybridSystem<N_STATES> for Dynamics {
             _ => (0.0, 0.0),
         };
         // Chambers, eq. 2.1b,c; leakage A → B.
-        let v_a = p.v_a0 + p.a_a * x[Y];
-        let v_b = p.v_b0 + p.a_b * (p.piston.stroke - x[Y]);
+        let v_a = p.v_a0 + p.a_a * pt.y;
+        let v_b = p.v_b0 + p.a_b * (p.piston.stroke - pt.y);
         let q_leak = p.c_leak * (x[P_A] - x[P_B]);
         dx[P_A] = p
             .fluid
-            .pressure_rate(x[P_A], v_a, pt.q_a - p.a_a * x[V] - q_leak);
+            .pressure_rate(x[P_A], v_a, pt.q_a - p.a_a * pt.v - q_leak);
         dx[P_B] = p
             .fluid
-            .pressure_rate(x[P_B], v_b, pt.q_b + p.a_b * x[V] + q_leak);
-        // Piston, eq. 2.1d with friction and stops.
-        let (dy, dv, _) = p.piston.motion(self.piston_mode, x[V], pt.f_app);
-        (dx[Y], dx[V]) = (dy, dv);
+            .pressure_rate(x[P_B], v_b, pt.q_b + p.a_b * pt.v + q_leak);
+        // Piston, eq. 2.1d with friction and stops; or the motion the master imposes.
+        (dx[Y], dx[V]) = if p.motion_input {
+            (0.0, 0.0)
+        } else {
+            let (dy, dv, _) = p.piston.motion(self.piston_mode, x[V], pt.f_app);
+            (dy, dv)
+        };
         // Supply: pump and relief valve into the supply volume (seed 000 §2.6).
         let (q_pump, q_relief) = self.supply_flows(x, &pt);
         (dx[P_SUP], dx[X_REL], dx[STROKE]) = match p.supply {
@@ -224,14 +291,21 @@ impl HybridSystem<N_STATES> for Dynamics {
         };
     }
 
-    fn events(&self, x: &[f64; N_STATES], g: &mut dyn FnMut(f64)) {
-        let pt = self.point(x);
+    fn time_dependent(&self) -> bool {
+        self.inputs.moving()
+    }
+
+    fn events(&self, t: f64, x: &[f64; N_STATES], g: &mut dyn FnMut(f64)) {
+        let pt = self.point(t, x);
         let x_ref = self.p.spool.reference(pt.u);
         self.p
             .spool
             .events(self.spool_mode, x[X_V], x_ref, &mut |v| {
                 g(v / self.p.spool.x_max)
             });
+        if self.p.motion_input {
+            return;
+        }
         let f_app = pt.f_app;
         let piston = &self.p.piston;
         // Normalised so that the Illinois iteration sees comparable magnitudes.
@@ -253,22 +327,24 @@ impl HybridSystem<N_STATES> for Dynamics {
         }
     }
 
-    fn settle(&mut self, x: &mut [f64; N_STATES]) -> Option<String> {
+    fn settle(&mut self, t: f64, x: &mut [f64; N_STATES]) -> Option<String> {
         let (spool0, piston0) = (self.spool_mode, self.piston_mode);
-        let x_ref = self.p.spool.reference(self.point(x).u);
+        let x_ref = self.p.spool.reference(self.point(t, x).u);
         let (mut xv, mut vv) = (x[X_V], x[V_V]);
         self.spool_mode = self
             .p
             .spool
             .settle(self.spool_mode, &mut xv, &mut vv, x_ref);
         (x[X_V], x[V_V]) = (xv, vv);
-        let f_app = self.applied_force(x);
+        let f_app = self.point(t, x).f_app;
         let (mut y, mut v) = (x[Y], x[V]);
-        self.piston_mode = self
-            .p
-            .piston
-            .settle(self.piston_mode, &mut y, &mut v, f_app);
-        (x[Y], x[V]) = (y, v);
+        if !self.p.motion_input {
+            self.piston_mode = self
+                .p
+                .piston
+                .settle(self.piston_mode, &mut y, &mut v, f_app);
+            (x[Y], x[V]) = (y, v);
+        }
         let mut what = Vec::new();
         if spool0 != self.spool_mode {
             what.push(format!("spool {spool0:?} -> {:?}", self.spool_mode));
@@ -341,8 +417,36 @@ impl ServoCylinder {
     /// Derivatives at the current state (for tests of the equations).
     pub fn derivatives(&self) -> [f64; N_STATES] {
         let mut dx = [0.0; N_STATES];
-        self.sys.rhs(&self.x, &mut dx);
+        self.sys.rhs(self.t, &self.x, &mut dx);
         dx
+    }
+
+    /// The outputs at (t, x), by value reference.
+    fn outputs_at(&self, t: f64, x: &[f64; N_STATES], r: &mut [f64]) {
+        let sys = &self.sys;
+        let pt = sys.point(t, x);
+        let f_f = sys.friction(&pt);
+        let (q_pump, q_relief) = sys.supply_flows(x, &pt);
+        r[vr::Y] = pt.y;
+        r[vr::V] = pt.v;
+        r[vr::P_A] = x[P_A];
+        r[vr::P_B] = x[P_B];
+        r[vr::Q_A] = pt.q_a;
+        r[vr::Q_B] = pt.q_b;
+        r[vr::X_V] = x[X_V];
+        r[vr::F_F] = f_f;
+        r[vr::F_ROD] = x[P_A] * sys.p.a_a - x[P_B] * sys.p.a_b - f_f;
+        r[vr::U_VALVE] = pt.u;
+        r[vr::Y_D] = match sys.p.control {
+            Control::OpenLoop => pt.y,
+            Control::PidFeedforward => x[Y_D],
+            Control::PiSpool => pt.i.y_ref,
+        };
+        r[vr::P_SUPPLY] = pt.p_sup;
+        r[vr::Q_PUMP] = q_pump;
+        r[vr::Q_RELIEF] = q_relief;
+        r[vr::P_HYD] = (pt.p_sup - pt.i.p_t) * q_pump;
+        r[vr::Q_P] = pt.q_p;
     }
 }
 
@@ -368,13 +472,20 @@ impl Model for ServoCylinder {
             p.p_supply_start
         };
         (x[STROKE], x[Y_D]) = (1.0, p.y_start);
+        if p.motion_input {
+            (x[Y], x[V]) = (reals[vr::Y_IN].clamp(0.0, p.piston.stroke), reals[vr::V_IN]);
+        }
         let mut sys = Dynamics {
             p,
-            inputs: Inputs::from_values(reals),
+            inputs: InputTrack::from_values(start_time, reals, &vec![0.0; reals.len()]),
             spool_mode: SpoolMode::Free,
-            piston_mode: p.piston.initial_mode(p.y_start, 0.0),
+            piston_mode: if p.motion_input {
+                PistonMode::SlidingPos
+            } else {
+                p.piston.initial_mode(p.y_start, 0.0)
+            },
         };
-        sys.settle(&mut x);
+        sys.settle(start_time, &mut x);
         Ok(ServoCylinder {
             sys,
             x,
@@ -384,29 +495,38 @@ impl Model for ServoCylinder {
     }
 
     fn outputs(&self, r: &mut [f64]) {
-        let (sys, x) = (&self.sys, &self.x);
-        let pt = sys.point(x);
-        let (_, _, f_f) = sys.p.piston.motion(sys.piston_mode, x[V], pt.f_app);
-        let (q_pump, q_relief) = sys.supply_flows(x, &pt);
-        r[vr::Y] = x[Y];
-        r[vr::V] = x[V];
-        r[vr::P_A] = x[P_A];
-        r[vr::P_B] = x[P_B];
-        r[vr::Q_A] = pt.q_a;
-        r[vr::Q_B] = pt.q_b;
-        r[vr::X_V] = x[X_V];
-        r[vr::F_F] = f_f;
-        r[vr::U_VALVE] = pt.u;
-        r[vr::Y_D] = match sys.p.control {
-            Control::OpenLoop => x[Y],
-            Control::PidFeedforward => x[Y_D],
-            Control::PiSpool => sys.inputs.y_ref,
-        };
-        r[vr::P_SUPPLY] = pt.p_sup;
-        r[vr::Q_PUMP] = q_pump;
-        r[vr::Q_RELIEF] = q_relief;
-        r[vr::P_HYD] = (pt.p_sup - sys.inputs.p_t) * q_pump;
-        r[vr::Q_P] = pt.q_p;
+        self.outputs_at(self.t, &self.x, r);
+    }
+
+    /// d/dt of every output: along the state derivative and the input rates (from the
+    /// model, exact for y and v; a directional difference of the output map for the rest).
+    fn output_derivatives(&self, r: &mut [f64]) {
+        let dx = self.derivatives();
+        let (t, x) = (self.t, &self.x);
+        let scale = self.sys.scale();
+        // A step of the state of about 1e-7 of its scales along dx.
+        let tau = (0..N_STATES)
+            .filter(|&i| dx[i] != 0.0)
+            .map(|i| 1e-7 * (scale[i] + x[i].abs()) / dx[i].abs())
+            .fold(1e-6, f64::min);
+        let mut xp = *x;
+        for i in 0..N_STATES {
+            xp[i] += tau * dx[i];
+        }
+        let mut here = vec![0.0; r.len()];
+        self.outputs_at(t, x, &mut here);
+        self.outputs_at(t + tau, &xp, r);
+        for (d, h0) in r.iter_mut().zip(&here) {
+            *d = (*d - h0) / tau;
+        }
+        if self.sys.p.motion_input {
+            (r[vr::Y], r[vr::V]) = (self.sys.inputs.rate.y_in, self.sys.inputs.rate.v_in);
+        } else {
+            (r[vr::Y], r[vr::V]) = (dx[Y], dx[V]);
+        }
+        r[vr::X_V] = dx[X_V];
+        r[vr::P_A] = dx[P_A];
+        r[vr::P_B] = dx[P_B];
     }
 
     fn time(&self) -> f64 {
@@ -416,13 +536,21 @@ impl Model for ServoCylinder {
     fn do_step(
         &mut self,
         reals: &[f64],
+        input_rates: &[f64],
         t_end: f64,
         mut event: EventSink,
     ) -> Result<(), StepFailure> {
-        self.sys.inputs = Inputs::from_values(reals);
-        self.solver
+        self.sys.inputs = InputTrack::from_values(self.t, reals, input_rates);
+        let result = self
+            .solver
             .integrate(&mut self.sys, &mut self.t, &mut self.x, t_end, &mut event)
-            .map_err(|f| StepFailure(f.message))
+            .map_err(|f| StepFailure(f.message));
+        if self.sys.p.motion_input {
+            // Keep the piston states equal to the imposed motion (for outputs and FMU state).
+            let pt = self.sys.point(self.t, &self.x);
+            (self.x[Y], self.x[V]) = (pt.y, pt.v);
+        }
+        result
     }
 
     fn save(&self, w: &mut Writer) {

@@ -1,7 +1,7 @@
 //! The model's parameters, read from the variable values and checked against each other
 //! (each value is already within its own min/max when it gets here).
 
-use super::variables::{controlmode, supplymodel, vr, vr_enum};
+use super::variables::{controlmode, loadcausality, supplymodel, vr, vr_enum};
 use crate::components::chamber::Fluid;
 use crate::components::controller::{Feedforward, Pid, ReferenceFilter};
 use crate::components::friction::Friction;
@@ -30,6 +30,8 @@ pub enum Control {
 
 #[derive(Clone, Copy, Debug)]
 pub struct Params {
+    /// The external model imposes the rod motion (y_in, v_in) instead of a force.
+    pub motion_input: bool,
     pub supply: Supply,
     pub control: Control,
     pub pump: Pump,
@@ -81,6 +83,7 @@ impl Params {
         // Seed 000 valve gains: Q = C_v u sqrt(Δp) with C_v = C_d w x_max sqrt(2/ρ).
         let cv = |w: f64| cd * w * x_max * (2.0 / rho).sqrt();
         let p = Params {
+            motion_input: e[vr_enum::LOAD_CAUSALITY] == loadcausality::MOTION_INPUT,
             supply,
             control,
             pump: Pump {

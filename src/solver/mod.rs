@@ -13,14 +13,19 @@ pub type EventLog<'a> = Option<&'a mut dyn FnMut(f64, &str)>;
 /// A continuous system with discrete modes. Within a mode the right-hand side is smooth;
 /// the mode is left when one of its event functions becomes positive.
 pub trait HybridSystem<const N: usize> {
-    /// dx/dt in the current mode (autonomous: inputs are held over a call to `integrate`).
-    fn rhs(&self, x: &[f64; N], dx: &mut [f64; N]);
-    /// Calls `g` with each event function of the current mode at `x`; all are ≤ 0 while
+    /// dx/dt at time t in the current mode.
+    fn rhs(&self, t: f64, x: &[f64; N], dx: &mut [f64; N]);
+    /// True when `rhs` depends on t explicitly (interpolated inputs): the integrator then
+    /// adds the ∂f/∂t term of the non-autonomous Rosenbrock formulation.
+    fn time_dependent(&self) -> bool {
+        false
+    }
+    /// Calls `g` with each event function of the current mode at (t, x); all are ≤ 0 while
     /// the mode is consistent.
-    fn events(&self, x: &[f64; N], g: &mut dyn FnMut(f64));
-    /// Applies the switching rules at `x` (which they may project, e.g. v = 0 at a stop);
+    fn events(&self, t: f64, x: &[f64; N], g: &mut dyn FnMut(f64));
+    /// Applies the switching rules at (t, x) (which they may project, e.g. v = 0 at a stop);
     /// returns a description of what switched, if anything.
-    fn settle(&mut self, x: &mut [f64; N]) -> Option<String>;
+    fn settle(&mut self, t: f64, x: &mut [f64; N]) -> Option<String>;
     /// False for states the physics excludes (e.g. a non-positive absolute pressure): the
     /// step that produced it is rejected and retried smaller.
     fn admissible(&self, x: &[f64; N]) -> bool;
@@ -33,9 +38,9 @@ pub trait HybridSystem<const N: usize> {
     }
 }
 
-/// The largest event value at `x` (positive once any event function has crossed zero).
-pub fn max_event<S: HybridSystem<N>, const N: usize>(sys: &S, x: &[f64; N]) -> f64 {
+/// The largest event value at (t, x) (positive once any event function has crossed zero).
+pub fn max_event<S: HybridSystem<N>, const N: usize>(sys: &S, t: f64, x: &[f64; N]) -> f64 {
     let mut worst = f64::NEG_INFINITY;
-    sys.events(x, &mut |g| worst = worst.max(g));
+    sys.events(t, x, &mut |g| worst = worst.max(g));
     worst
 }

@@ -41,6 +41,28 @@ const B_HAT: [f64; 4] = [
     0.217_933_260_754_229_5,
 ];
 
+/// Stage times α_i = Σ_j α_ij and ∂f/∂t weights γ_i = γ + Σ_j γ_ij (non-autonomous form).
+const ALPHA_SUM: [f64; 4] = [
+    0.0,
+    ALPHA[1][0],
+    ALPHA[2][0] + ALPHA[2][1],
+    ALPHA[3][0] + ALPHA[3][1] + ALPHA[3][2],
+];
+const GAMMA_SUM: [f64; 4] = [
+    GAMMA,
+    GAMMA + GAMMA_IJ[1][0],
+    GAMMA + GAMMA_IJ[2][0] + GAMMA_IJ[2][1],
+    GAMMA + GAMMA_IJ[3][0] + GAMMA_IJ[3][1] + GAMMA_IJ[3][2],
+];
+
+/// The linearisation a step is taken with: time, f(t, x), ∂f/∂x and ∂f/∂t (if t appears).
+struct Linearization<const N: usize> {
+    t: f64,
+    f0: [f64; N],
+    jac: [[f64; N]; N],
+    f_t: Option<[f64; N]>,
+}
+
 /// Counters of the work done, for benchmarks and tests.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Stats {
@@ -79,13 +101,15 @@ impl Rosenbrock {
         }
     }
 
-    fn jacobian<S: HybridSystem<N>, const N: usize>(
+    /// Finite-difference linearisation at (t, x) with f0 = f(t, x).
+    fn linearize<S: HybridSystem<N>, const N: usize>(
         &mut self,
         sys: &S,
+        t: f64,
         x: &[f64; N],
-        f0: &[f64; N],
+        f0: [f64; N],
         scale: &[f64; N],
-    ) -> [[f64; N]; N] {
+    ) -> Linearization<N> {
         let mut jac = [[0.0; N]; N];
         let mut xp = *x;
         let mut fp = [0.0; N];
@@ -93,7 +117,7 @@ impl Rosenbrock {
         for j in (0..N).filter(|&j| active[j]) {
             let d = 1.5e-8 * x[j].abs().max(scale[j]);
             xp[j] = x[j] + d;
-            sys.rhs(&xp, &mut fp);
+            sys.rhs(t, &xp, &mut fp);
             for i in 0..N {
                 jac[i][j] = (fp[i] - f0[i]) / d;
             }
@@ -101,20 +125,30 @@ impl Rosenbrock {
         }
         self.stats.jacobians += 1;
         self.stats.rhs_evals += active.iter().filter(|a| **a).count() as u64;
-        jac
+        let f_t = sys.time_dependent().then(|| {
+            let d = 1.5e-8 * t.abs().max(1e-3);
+            sys.rhs(t + d, x, &mut fp);
+            self.stats.rhs_evals += 1;
+            let mut ft = [0.0; N];
+            for i in 0..N {
+                ft[i] = (fp[i] - f0[i]) / d;
+            }
+            ft
+        });
+        Linearization { t, f0, jac, f_t }
     }
 
-    /// One step of size h from x (f0 = f(x)); returns the new state and the scaled error
-    /// norm, or None when the Newton matrix is singular.
+    /// One step of size h from x with linearisation `lin`; returns the new state and the
+    /// scaled error norm, or None when the Newton matrix is singular.
     fn step<S: HybridSystem<N>, const N: usize>(
         &mut self,
         sys: &S,
         x: &[f64; N],
-        f0: &[f64; N],
-        jac: &[[f64; N]; N],
+        lin: &Linearization<N>,
         h: f64,
         scale: &[f64; N],
     ) -> Option<([f64; N], f64)> {
+        let jac = &lin.jac;
         let mut w = [[0.0; N]; N];
         for i in 0..N {
             for j in 0..N {
@@ -127,7 +161,7 @@ impl Rosenbrock {
         for s in 0..4 {
             let mut rhs = [0.0; N];
             if s == 0 {
-                rhs = *f0;
+                rhs = lin.f0;
             } else {
                 let mut xs = *x;
                 let mut coupling = [0.0; N];
@@ -137,10 +171,15 @@ impl Rosenbrock {
                         coupling[i] += GAMMA_IJ[s][j] * k[j][i];
                     }
                 }
-                sys.rhs(&xs, &mut rhs);
+                sys.rhs(lin.t + ALPHA_SUM[s] * h, &xs, &mut rhs);
                 self.stats.rhs_evals += 1;
                 for i in 0..N {
                     rhs[i] += (0..N).map(|j| jac[i][j] * coupling[j]).sum::<f64>();
+                }
+            }
+            if let Some(ft) = &lin.f_t {
+                for i in 0..N {
+                    rhs[i] += GAMMA_SUM[s] * h * ft[i];
                 }
             }
             for r in rhs.iter_mut() {
@@ -182,7 +221,7 @@ impl Rosenbrock {
         let scale = sys.scale();
         let settle =
             |sys: &mut S, t: f64, x: &mut [f64; N], stats: &mut Stats, log: &mut EventLog| {
-                if let Some(what) = sys.settle(x) {
+                if let Some(what) = sys.settle(t, x) {
                     stats.events += 1;
                     if let Some(l) = log.as_mut() {
                         l(t, &what);
@@ -203,14 +242,14 @@ impl Rosenbrock {
                     ),
                 });
             }
-            sys.rhs(x, &mut f0);
+            sys.rhs(*t, x, &mut f0);
             self.stats.rhs_evals += 1;
             if f0.iter().any(|v| !v.is_finite()) {
                 return Err(IntegrationFailure {
                     message: format!("non-finite derivative at t = {t} s, state {x:?}"),
                 });
             }
-            let jac = self.jacobian(sys, x, &f0, &scale);
+            let lin = self.linearize(sys, *t, x, f0, &scale);
             loop {
                 let remaining = t_end - *t;
                 let mut h = self.h.min(self.h_max);
@@ -224,7 +263,7 @@ impl Rosenbrock {
                         message: format!("step size underflow (h = {h:e} s) at t = {t} s"),
                     });
                 }
-                let attempt = self.step(sys, x, &f0, &jac, h, &scale);
+                let attempt = self.step(sys, x, &lin, h, &scale);
                 let Some((xn, err)) = attempt.filter(|(xn, e)| e.is_finite() && sys.admissible(xn))
                 else {
                     self.stats.rejected += 1;
@@ -242,8 +281,8 @@ impl Rosenbrock {
                 } else {
                     5.0
                 };
-                if max_event(sys, &xn) > 0.0 {
-                    let (tau, xe) = self.locate(sys, x, &f0, &jac, h, &scale);
+                if max_event(sys, *t + h, &xn) > 0.0 {
+                    let (tau, xe) = self.locate(sys, x, &lin, h, &scale);
                     *t += tau;
                     *x = xe;
                     settle(sys, *t, x, &mut self.stats, log);
@@ -266,18 +305,17 @@ impl Rosenbrock {
         &mut self,
         sys: &S,
         x: &[f64; N],
-        f0: &[f64; N],
-        jac: &[[f64; N]; N],
+        lin: &Linearization<N>,
         h: f64,
         scale: &[f64; N],
     ) -> (f64, [f64; N]) {
         let at = |tau: f64, me: &mut Self| -> Option<([f64; N], f64)> {
-            let (xn, _) = me.step(sys, x, f0, jac, tau, scale)?;
-            Some((xn, max_event(sys, &xn)))
+            let (xn, _) = me.step(sys, x, lin, tau, scale)?;
+            Some((xn, max_event(sys, lin.t + tau, &xn)))
         };
-        let (mut lo, mut g_lo) = (0.0, max_event(sys, x).min(0.0));
+        let (mut lo, mut g_lo) = (0.0, max_event(sys, lin.t, x).min(0.0));
         let (mut hi, mut x_hi) = (h, at(h, self).map_or(*x, |r| r.0));
-        let mut g_hi = max_event(sys, &x_hi);
+        let mut g_hi = max_event(sys, lin.t + h, &x_hi);
         let mut side = 0i8;
         // Events need the time, not the state, resolved finely: 1e-12 of the step or 1e-13 s.
         for _ in 0..60 {
@@ -314,12 +352,12 @@ mod tests {
     /// Stiff linear test problem with a known solution, and a bouncing ball for events.
     struct Linear;
     impl HybridSystem<2> for Linear {
-        fn rhs(&self, x: &[f64; 2], dx: &mut [f64; 2]) {
+        fn rhs(&self, _t: f64, x: &[f64; 2], dx: &mut [f64; 2]) {
             dx[0] = -1e4 * (x[0] - x[1]);
             dx[1] = -x[1];
         }
-        fn events(&self, _x: &[f64; 2], _g: &mut dyn FnMut(f64)) {}
-        fn settle(&mut self, _x: &mut [f64; 2]) -> Option<String> {
+        fn events(&self, _t: f64, _x: &[f64; 2], _g: &mut dyn FnMut(f64)) {}
+        fn settle(&mut self, _t: f64, _x: &mut [f64; 2]) -> Option<String> {
             None
         }
         fn admissible(&self, _x: &[f64; 2]) -> bool {
@@ -350,19 +388,19 @@ mod tests {
         landed: bool,
     }
     impl HybridSystem<2> for Drop {
-        fn rhs(&self, x: &[f64; 2], dx: &mut [f64; 2]) {
+        fn rhs(&self, _t: f64, x: &[f64; 2], dx: &mut [f64; 2]) {
             if self.landed {
                 *dx = [0.0, 0.0];
             } else {
                 *dx = [x[1], -9.81];
             }
         }
-        fn events(&self, x: &[f64; 2], g: &mut dyn FnMut(f64)) {
+        fn events(&self, _t: f64, x: &[f64; 2], g: &mut dyn FnMut(f64)) {
             if !self.landed {
                 g(-x[0]);
             }
         }
-        fn settle(&mut self, x: &mut [f64; 2]) -> Option<String> {
+        fn settle(&mut self, _t: f64, x: &mut [f64; 2]) -> Option<String> {
             if !self.landed && x[0] < 0.0 {
                 self.landed = true;
                 *x = [0.0, 0.0];

@@ -21,7 +21,7 @@ from fmpy.simulation import instantiate_fmu
 from fmpy.validation import validate_fmu
 
 OUTPUTS = ["y", "v", "p_A", "p_B", "q_A", "q_B", "x_v", "F_f",
-           "u_valve", "y_d", "p_supply", "q_pump", "q_relief", "P_hyd", "q_P"]
+           "u_valve", "y_d", "p_supply", "q_pump", "q_relief", "P_hyd", "q_P", "F_rod"]
 STROKE = 0.3        # cylinder.stroke start value [m]
 P_S = 21e6          # p_S start value [Pa]
 P_T = 1e5           # p_T start value [Pa]

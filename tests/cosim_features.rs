@@ -1,0 +1,129 @@
+//! What a co-simulation master can use: interpolated inputs, output derivatives and the
+//! motion-input causality, checked against exact solutions.
+
+mod common;
+use common::{vr, Sim};
+use servo_cylinder::fmi2::Status;
+
+const MOTION_INPUT: i32 = 2;
+
+#[test]
+fn input_derivatives_make_a_coarse_step_as_good_as_a_fine_one() {
+    // F_ext ramps at 4 kN/s: given as value + derivative, 10 ms steps reproduce 1 ms steps.
+    let base = [("u", 0.3), ("F_ext", 0.0), ("cylinder.y_start", 0.05)];
+    let run = |h: f64, with_rate: bool| {
+        let mut s = Sim::new(&base, 1e-9);
+        let n = (0.4 / h).round() as usize;
+        for k in 0..n {
+            let t = k as f64 * h;
+            s.set("F_ext", 4000.0 * t);
+            if with_rate {
+                assert_eq!(
+                    s.inst
+                        .set_input_derivatives(&[vr("F_ext")], &[1], &[4000.0]),
+                    Status::Ok
+                );
+            }
+            assert_eq!(s.inst.do_step(t, h), Status::Ok);
+        }
+        (s.get("y"), s.get("p_A"))
+    };
+    let fine = run(1e-3, true);
+    let coarse = run(1e-2, true);
+    let held = run(1e-2, false);
+    let (e_interp, e_held) = ((coarse.0 - fine.0).abs(), (held.0 - fine.0).abs());
+    eprintln!("ramp input: |Δy| interpolated {e_interp:.2e} m, held {e_held:.2e} m");
+    assert!(e_interp < 1e-7, "{e_interp}");
+    assert!(e_held > 100.0 * e_interp, "{e_held} vs {e_interp}");
+    // Wrong orders, outputs and NaN are refused.
+    let mut s = Sim::new(&base, 1e-6);
+    assert_eq!(
+        s.inst.set_input_derivatives(&[vr("F_ext")], &[2], &[1.0]),
+        Status::Error
+    );
+    assert_eq!(
+        s.inst.set_input_derivatives(&[vr("y")], &[1], &[1.0]),
+        Status::Error
+    );
+    assert_eq!(
+        s.inst.set_input_derivatives(&[vr("u")], &[1], &[f64::NAN]),
+        Status::Error
+    );
+}
+
+#[test]
+fn output_derivatives_match_the_slope_of_the_outputs() {
+    let mut s = Sim::new(&[("u", 0.4), ("F_ext", 500.0)], 1e-11);
+    let h = 1e-5;
+    s.run(0.3 - h, h, |_| {});
+    let names = ["y", "v", "p_A", "p_B", "x_v", "F_rod", "q_A"];
+    let before: Vec<f64> = names.iter().map(|n| s.get(n)).collect();
+    s.run(0.3, h, |_| {});
+    let vrs: Vec<u32> = names.iter().map(|n| vr(n)).collect();
+    let mut d = vec![0.0; vrs.len()];
+    assert_eq!(
+        s.inst
+            .get_output_derivatives(&vrs, &vec![1; vrs.len()], &mut d),
+        Status::Ok
+    );
+    // Central difference of the outputs over ±h around t = 0.3 s.
+    s.run(0.3 + h, h, |_| {});
+    let after: Vec<f64> = names.iter().map(|n| s.get(n)).collect();
+    for (i, n) in names.iter().enumerate() {
+        let slope = (after[i] - before[i]) / (2.0 * h);
+        let tol = 1e-3 * slope.abs() + 1e-9;
+        assert!(
+            (d[i] - slope).abs() < tol.max(1e-3 * d[i].abs()),
+            "{n}: derivative {} vs slope {slope}",
+            d[i]
+        );
+    }
+    assert_eq!(
+        s.inst.get_output_derivatives(&[vr("u")], &[1], &mut d[..1]),
+        Status::Error
+    );
+}
+
+#[test]
+fn motion_input_chambers_follow_the_imposed_stroke_exactly() {
+    // Closed, leak-free valve; the master pushes the rod out at 5 mm/s: chamber A expands,
+    // p_A = p0 − β ln(V_A(t)/V_A(0)) (eq. 2.1b with Q = 0), and F_rod reports the force.
+    let (beta, a_a, v_a0, y0, v0, p0) = (1e9, 3.117e-3, 2e-4, 0.1, 0.005, 10e6);
+    let mut s = Sim::with_modes(
+        &[("load.causality", MOTION_INPUT)],
+        &[
+            ("u", 0.0),
+            ("valve.c_r", 0.0),
+            ("cylinder.C_leak", 0.0),
+            ("fluid.air_fraction", 1e-12),
+            ("fluid.beta", beta),
+            ("cylinder.p_A_start", p0),
+            ("cylinder.p_B_start", p0),
+            ("y_in", y0),
+            ("v_in", v0),
+            ("friction.F_s", 0.0),
+            ("friction.F_c", 0.0),
+            ("friction.b", 0.0),
+        ],
+        1e-10,
+    );
+    // The master sets the rod position at every communication point.
+    s.run(0.1, 1e-2, |s| {
+        let t = s.t;
+        s.set("y_in", y0 + v0 * t);
+    });
+    let y = y0 + v0 * 0.1;
+    assert!(
+        (s.get("y") - y).abs() < 1e-12 && s.get("v") == v0,
+        "the rod follows the master"
+    );
+    let v_a = |y: f64| v_a0 + a_a * y;
+    let expected = p0 - beta * (v_a(y) / v_a(y0)).ln();
+    assert!(
+        (s.get("p_A") / expected - 1.0).abs() < 1e-7,
+        "{} vs {expected}",
+        s.get("p_A")
+    );
+    let f_rod = s.get("p_A") * a_a - s.get("p_B") * 2.099e-3;
+    assert!((s.get("F_rod") - f_rod).abs() < 1e-6 * f_rod.abs());
+}
