@@ -33,6 +33,77 @@ impl Fluid {
     pub fn pressure_rate(&self, p_pa: f64, v_m3: f64, q_net_m3s: f64) -> f64 {
         self.effective_bulk_modulus(p_pa) * q_net_m3s / v_m3
     }
+
+    /// ϑ(p) − 1, with ϑ the specific volume of the mixture relative to its volume at p0 [1].
+    /// Formed with expm1 so that the small air part keeps its digits next to the liquid's 1.
+    fn volume_excess(&self, p_pa: f64) -> f64 {
+        let eps = self.air_fraction;
+        ((-eps).ln_1p() - (p_pa - P_AIR_REF_PA) / self.beta).exp_m1() + eps * P_AIR_REF_PA / p_pa
+    }
+
+    /// The chamber state the integrator carries: s = ln ϑ(p) [1]. Its rate is the mass
+    /// balance ds/dt = −q_net / V — eq. 2.1b,c divided by β_e — so the stiff, strongly
+    /// nonlinear β_e(p) leaves the differential equation: near the cavitation floor s moves
+    /// like −ln p and a step resolves relative, not absolute, pressure changes.
+    pub fn log_volume(&self, p_pa: f64) -> f64 {
+        self.volume_excess(p_pa).ln_1p()
+    }
+
+    /// ds/dt [1/s] of a chamber of volume `v_m3` receiving the net flow `q_net` [m³/s].
+    pub fn log_volume_rate(v_m3: f64, q_net_m3s: f64) -> f64 {
+        -q_net_m3s / v_m3
+    }
+
+    /// The pressure [Pa] of state s: the root of ϑ(p) = e^s, by Newton on ln p kept inside a
+    /// bracket (ϑ decreases monotonically from +∞ at p → 0).
+    pub fn pressure(&self, s: f64) -> f64 {
+        let (eps, p0, beta) = (self.air_fraction, P_AIR_REF_PA, self.beta);
+        let target = s.exp_m1(); // ϑ − 1
+        let ln_liquid = (-eps).ln_1p();
+        let liquid_max = (ln_liquid + p0 / beta).exp_m1(); // ϑ_liquid − 1 at p = 0
+        let air = eps * p0;
+        // Bracket [lo, hi] in q = ln p with F(lo) > 0 > F(hi), F(q) = ϑ(e^q) − e^s.
+        let (mut lo, mut hi, mut q);
+        if target < liquid_max {
+            let p_liq = p0 + beta * (ln_liquid - s); // the liquid alone: ln ϑ_l(p) = s
+            let r = 2.0 * air / (p_liq * (1.0 + target));
+            let p_hi = if r < 1.0 {
+                p_liq - beta * (-r).ln_1p()
+            } else {
+                p_liq + beta
+            };
+            (lo, hi) = (p_liq.ln(), p_hi.ln());
+            // First-order correction for the air: ϑ_l falls by (1 + ϑ−1) δ/β as p rises by δ.
+            let p_start = p_liq + air * beta / (p_liq * (1.0 + target));
+            q = p_start.ln().clamp(lo, hi);
+        } else {
+            let p_gas = air / (target - liquid_max); // the air against the incompressible limit
+            (lo, hi) = ((air / (1.0 + target)).ln(), p_gas.ln());
+            q = hi;
+        }
+        for _ in 0..60 {
+            let p = q.exp();
+            let l_m1 = (ln_liquid - (p - p0) / beta).exp_m1();
+            let f = l_m1 + air / p - target;
+            if f > 0.0 {
+                lo = q;
+            } else {
+                hi = q;
+            }
+            let df = -(1.0 + l_m1) * p / beta - air / p;
+            let step = f / df;
+            // 1e-14 in ln p: p to 1e-14 of itself (a few ulps; tighter never terminates).
+            if step.abs() <= 1e-14 {
+                return (q - step).exp();
+            }
+            let mut next = q - step;
+            if !(next > lo && next < hi) {
+                next = 0.5 * (lo + hi);
+            }
+            q = next;
+        }
+        q.exp()
+    }
 }
 
 #[cfg(test)]
@@ -49,6 +120,29 @@ mod tests {
         let (v, q, p) = (2e-4 + 3e-3 * 0.1, 1e-4, 10e6);
         let rate = f.pressure_rate(p, v, q);
         assert!((rate / (1.4e9 * q / v) - 1.0).abs() < 1e-9, "{rate}");
+    }
+
+    #[test]
+    fn log_volume_state_round_trips_and_carries_the_same_dynamics() {
+        for eps in [1e-12, 1e-7, 1e-5, 1e-2] {
+            let f = Fluid {
+                beta: 1e9,
+                air_fraction: eps,
+            };
+            for p in [1e-6, 1e-2, 1.0, 3e2, 1e4, 1e5, 2e6, 2e7, 9e7] {
+                let back = f.pressure(f.log_volume(p));
+                assert!((back / p - 1.0).abs() < 1e-9, "eps {eps} p {p}: {back}");
+                // ds/dt = −q/V ⇔ dp/dt = β_e q / V: dp/ds = −β_e.
+                let be = f.effective_bulk_modulus(p);
+                let ds = 1e-7 * p / be; // moves p by 1e-7 of itself
+                let s0 = f.log_volume(p);
+                let dpds = (f.pressure(s0 + ds) - f.pressure(s0 - ds)) / (2.0 * ds);
+                assert!(
+                    (-dpds / be - 1.0).abs() < 1e-4,
+                    "eps {eps} p {p}: {dpds} vs {be}"
+                );
+            }
+        }
     }
 
     #[test]

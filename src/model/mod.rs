@@ -4,6 +4,7 @@
 pub mod params;
 pub mod variables;
 
+use crate::components::chamber::Fluid;
 use crate::components::controller::saturate_with_anti_windup;
 use crate::components::piston::PistonMode;
 use crate::components::spool_dynamics::SpoolMode;
@@ -16,12 +17,13 @@ use variables::vr;
 /// State indices.
 pub const X_V: usize = 0;
 pub const V_V: usize = 1;
-pub const P_A: usize = 2;
-pub const P_B: usize = 3;
+/// Chamber states s = ln ϑ(p) (the mixture's log specific volume, see chamber.rs).
+pub const S_A: usize = 2;
+pub const S_B: usize = 3;
 pub const Y: usize = 4;
 pub const V: usize = 5;
-/// Supply-volume pressure [Pa], relief-valve opening [Pa], pump stroke fraction [1].
-pub const P_SUP: usize = 6;
+/// Supply-volume state s = ln ϑ(p), relief-valve opening [Pa], pump stroke fraction [1].
+pub const S_SUP: usize = 6;
 pub const X_REL: usize = 7;
 pub const STROKE: usize = 8;
 /// Controller integrator ∫e [m·s], filtered demand y_d [m] and its rate v_d [m/s].
@@ -114,6 +116,9 @@ pub struct Dynamics {
 struct Point {
     /// The inputs at this instant.
     i: Inputs,
+    /// Chamber pressures [Pa].
+    p_a: f64,
+    p_b: f64,
     /// Piston position [m] and velocity [m/s]: the states, or the imposed motion.
     y: f64,
     v: f64,
@@ -144,7 +149,7 @@ impl Dynamics {
         let p_sup = if p.supply == Supply::IdealSource {
             i.p_s
         } else {
-            x[P_SUP]
+            p.fluid.pressure(x[S_SUP])
         };
         let (u, e_rate, a_d) = match p.control {
             Control::OpenLoop => (i.u, 0.0, 0.0),
@@ -165,9 +170,12 @@ impl Dynamics {
                 (x_ref / x_max, rate, 0.0)
             }
         };
-        let f = p.valve.flows(x[X_V], p_sup, i.p_t, x[P_A], x[P_B]);
+        let (p_a, p_b) = (p.fluid.pressure(x[S_A]), p.fluid.pressure(x[S_B]));
+        let f = p.valve.flows(x[X_V], p_sup, i.p_t, p_a, p_b);
         Point {
             i,
+            p_a,
+            p_b,
             y,
             v,
             p_sup,
@@ -177,7 +185,7 @@ impl Dynamics {
             q_a: f.q_a,
             q_b: f.q_b,
             q_p: f.q_p,
-            f_app: x[P_A] * p.a_a - x[P_B] * p.a_b - i.f_ext - p.k_load * y,
+            f_app: p_a * p.a_a - p_b * p.a_b - i.f_ext - p.k_load * y,
         }
     }
 
@@ -254,13 +262,9 @@ impl HybridSystem<N_STATES> for Dynamics {
         // Chambers, eq. 2.1b,c; leakage A → B.
         let v_a = p.v_a0 + p.a_a * pt.y;
         let v_b = p.v_b0 + p.a_b * (p.piston.stroke - pt.y);
-        let q_leak = p.c_leak * (x[P_A] - x[P_B]);
-        dx[P_A] = p
-            .fluid
-            .pressure_rate(x[P_A], v_a, pt.q_a - p.a_a * pt.v - q_leak);
-        dx[P_B] = p
-            .fluid
-            .pressure_rate(x[P_B], v_b, pt.q_b + p.a_b * pt.v + q_leak);
+        let q_leak = p.c_leak * (pt.p_a - pt.p_b);
+        dx[S_A] = Fluid::log_volume_rate(v_a, pt.q_a - p.a_a * pt.v - q_leak);
+        dx[S_B] = Fluid::log_volume_rate(v_b, pt.q_b + p.a_b * pt.v + q_leak);
         // Piston, eq. 2.1d with friction and stops; or the motion the master imposes.
         (dx[Y], dx[V]) = if p.motion_input {
             (0.0, 0.0)
@@ -270,11 +274,10 @@ impl HybridSystem<N_STATES> for Dynamics {
         };
         // Supply: pump and relief valve into the supply volume (seed 000 §2.6).
         let (q_pump, q_relief) = self.supply_flows(x, &pt);
-        (dx[P_SUP], dx[X_REL], dx[STROKE]) = match p.supply {
+        (dx[S_SUP], dx[X_REL], dx[STROKE]) = match p.supply {
             Supply::IdealSource => (0.0, 0.0, 0.0),
             _ => (
-                p.fluid
-                    .pressure_rate(pt.p_sup, p.v_supply, q_pump - q_relief - pt.q_p),
+                Fluid::log_volume_rate(p.v_supply, q_pump - q_relief - pt.q_p),
                 p.relief.opening_rate(x[X_REL], pt.p_sup),
                 if p.supply == Supply::CompensatedPump {
                     p.compensator.stroke_rate(x[STROKE], pt.p_sup)
@@ -359,7 +362,8 @@ impl HybridSystem<N_STATES> for Dynamics {
     }
 
     fn admissible(&self, x: &[f64; N_STATES]) -> bool {
-        x[P_A] > 0.0 && x[P_B] > 0.0 && (self.p.supply == Supply::IdealSource || x[P_SUP] > 0.0)
+        // Every finite log volume is a positive pressure: nothing to exclude.
+        x.iter().all(|v| v.is_finite())
     }
 
     fn scale(&self) -> [f64; N_STATES] {
@@ -369,11 +373,9 @@ impl HybridSystem<N_STATES> for Dynamics {
             self.p.piston.stroke,
             self.velocity_scale(),
         );
-        // Chamber and supply pressures are controlled relative to themselves, down to 1 Pa:
-        // near the cavitation floor a few pascals decide when a chamber refills, and a
-        // tolerance scaled by the supply pressure made the solution wander (measured: 0.1 m
-        // off at rtol 1e-6 on the position-servo benchmark, 1e-5 m with this floor).
-        let pf = 1.0;
+        // Log-volume states: a change of s by ps/β is a change of p by ps in the liquid; near
+        // the cavitation floor the same change of s is a small relative change of p.
+        let pf = ps / self.p.fluid.beta;
         [
             s.x_max,
             s.x_max * s.omega,
@@ -434,13 +436,13 @@ impl ServoCylinder {
         let (q_pump, q_relief) = sys.supply_flows(x, &pt);
         r[vr::Y] = pt.y;
         r[vr::V] = pt.v;
-        r[vr::P_A] = x[P_A];
-        r[vr::P_B] = x[P_B];
+        r[vr::P_A] = pt.p_a;
+        r[vr::P_B] = pt.p_b;
         r[vr::Q_A] = pt.q_a;
         r[vr::Q_B] = pt.q_b;
         r[vr::X_V] = x[X_V];
         r[vr::F_F] = f_f;
-        r[vr::F_ROD] = x[P_A] * sys.p.a_a - x[P_B] * sys.p.a_b - f_f;
+        r[vr::F_ROD] = pt.p_a * sys.p.a_a - pt.p_b * sys.p.a_b - f_f;
         r[vr::U_VALVE] = pt.u;
         r[vr::Y_D] = match sys.p.control {
             Control::OpenLoop => pt.y,
@@ -470,12 +472,11 @@ impl Model for ServoCylinder {
     ) -> Result<Self, String> {
         let p = Params::from_values(reals, enums)?;
         let mut x = [0.0; N_STATES];
-        (x[P_A], x[P_B], x[Y]) = (p.p_a_start, p.p_b_start, p.y_start);
-        x[P_SUP] = if p.supply == Supply::IdealSource {
-            reals[vr::P_S]
-        } else {
-            p.p_supply_start
-        };
+        x[S_A] = p.fluid.log_volume(p.p_a_start);
+        x[S_B] = p.fluid.log_volume(p.p_b_start);
+        x[Y] = p.y_start;
+        // The supply state moves only with a pump; with the ideal source p_S is the input.
+        x[S_SUP] = p.fluid.log_volume(p.p_supply_start);
         (x[STROKE], x[Y_D]) = (1.0, p.y_start);
         if p.motion_input {
             (x[Y], x[V]) = (reals[vr::Y_IN].clamp(0.0, p.piston.stroke), reals[vr::V_IN]);
@@ -530,8 +531,11 @@ impl Model for ServoCylinder {
             (r[vr::Y], r[vr::V]) = (dx[Y], dx[V]);
         }
         r[vr::X_V] = dx[X_V];
-        r[vr::P_A] = dx[P_A];
-        r[vr::P_B] = dx[P_B];
+        // ds = −dp/β_e: the pressure rates from the log-volume rates.
+        let fluid = &self.sys.p.fluid;
+        for (out, s) in [(vr::P_A, S_A), (vr::P_B, S_B)] {
+            r[out] = -fluid.effective_bulk_modulus(fluid.pressure(x[s])) * dx[s];
+        }
     }
 
     fn time(&self) -> f64 {
@@ -581,9 +585,7 @@ impl Model for ServoCylinder {
         if x.iter().any(|v| !v.is_finite()) {
             return bad("a non-finite state");
         }
-        if !(x[P_A] > 0.0 && x[P_B] > 0.0) {
-            return bad("a chamber pressure at or below 0 Pa");
-        }
+
         if !(0.0..=p.piston.stroke).contains(&x[Y]) || x[X_V].abs() > p.spool.x_max {
             return bad("a piston or spool position outside its stroke");
         }
