@@ -127,3 +127,63 @@ fn motion_input_chambers_follow_the_imposed_stroke_exactly() {
     let f_rod = s.get("p_A") * a_a - s.get("p_B") * 2.099e-3;
     assert!((s.get("F_rod") - f_rod).abs() < 1e-6 * f_rod.abs());
 }
+
+#[test]
+fn outputs_follow_an_input_set_between_steps_without_waiting_for_the_next_step() {
+    // Outputs depend directly on inputs (ModelStructure declares no dependencies, so a master
+    // may iterate on them): after fmi2SetReal they must already reflect the new value.
+    let mut s = Sim::new(&[("u", 0.0), ("F_ext", 100.0), ("valve.c_r", 0.0)], 1e-6);
+    s.run(0.01, 1e-3, |_| {});
+    assert_eq!(
+        s.get("F_f"),
+        s.get("p_A") * 3.117e-3 - s.get("p_B") * 2.099e-3 - 100.0
+    );
+    s.set("u", 0.25);
+    assert_eq!(s.get("u_valve"), 0.25);
+    s.set("F_ext", 250.0);
+    let f_hyd = s.get("p_A") * 3.117e-3 - s.get("p_B") * 2.099e-3;
+    assert_eq!(
+        s.get("F_f"),
+        f_hyd - 250.0,
+        "static friction follows the new load at once"
+    );
+    // Imposed motion: y and v are the new inputs right away; v_in's derivative moves y_in
+    // to second order when y_in has no rate of its own.
+    let mut m = Sim::with_modes(
+        &[("load.causality", MOTION_INPUT)],
+        &[("y_in", 0.1), ("v_in", 0.0)],
+        1e-9,
+    );
+    m.run(0.01, 1e-3, |_| {});
+    m.set("y_in", 0.12);
+    m.set("v_in", 0.02);
+    assert_eq!((m.get("y"), m.get("v")), (0.12, 0.02));
+    assert_eq!(
+        m.inst.set_input_derivatives(&[vr("v_in")], &[1], &[0.5]),
+        Status::Ok
+    );
+    assert_eq!(m.inst.do_step(0.01, 0.01), Status::Ok);
+    let expected = 0.12 + 0.02 * 0.01 + 0.5 * 0.5 * 0.01 * 0.01;
+    assert!((m.get("y") - expected).abs() < 1e-15 && (m.get("v") - 0.025).abs() < 1e-15);
+}
+
+#[test]
+fn an_imposed_rest_is_held_by_static_friction_and_a_stop_takes_the_velocity() {
+    let mut m = Sim::with_modes(
+        &[("load.causality", MOTION_INPUT)],
+        &[
+            ("y_in", 0.1),
+            ("v_in", 0.0),
+            ("u", 0.0),
+            ("cylinder.p_A_start", 1e6),
+            ("cylinder.p_B_start", 1e6),
+        ],
+        1e-9,
+    );
+    let f_hyd = 1e6 * (3.117e-3 - 2.099e-3); // 1018 N, beyond F_s = 400 N
+    assert!((m.get("F_f") - 400.0).abs() < 1e-9 && (m.get("F_rod") - (f_hyd - 400.0)).abs() < 1e-6);
+    // Pushed past the stroke end: pinned there, and the chambers see no velocity.
+    m.set("y_in", 0.35);
+    m.set("v_in", 0.1);
+    assert_eq!((m.get("y"), m.get("v")), (0.3, 0.0));
+}

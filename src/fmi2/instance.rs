@@ -75,7 +75,8 @@ pub struct Instance<M: Model> {
     categories: Vec<bool>,
     pub phase: Phase,
     reals: Vec<f64>,
-    /// First derivatives of the inputs set by fmi2SetRealInputDerivatives (by VR).
+    /// First derivatives of the inputs set by fmi2SetRealInputDerivatives (by VR); NaN
+    /// where the master gave none since the input's last fmi2SetReal.
     input_rates: Vec<f64>,
     /// Scratch for fmi2GetRealOutputDerivatives (no allocation per call).
     output_rates: Vec<f64>,
@@ -159,7 +160,7 @@ impl<M: Model> Instance<M> {
             categories: vec![true; LOG_CATEGORIES.len()],
             phase: Phase::Instantiated,
             reals: start_values::<M>(),
-            input_rates: vec![0.0; M::VARIABLES.len()],
+            input_rates: vec![f64::NAN; M::VARIABLES.len()],
             output_rates: vec![0.0; M::VARIABLES.len()],
             enums: enum_start_values::<M>(),
             model: None,
@@ -312,7 +313,7 @@ impl<M: Model> Instance<M> {
     pub fn reset(&mut self) -> Status {
         self.phase = Phase::Instantiated;
         self.reals = start_values::<M>();
-        self.input_rates.iter_mut().for_each(|r| *r = 0.0);
+        self.input_rates.iter_mut().for_each(|r| *r = f64::NAN);
         self.enums = enum_start_values::<M>();
         self.model = None;
         self.start_time = 0.0;
@@ -335,14 +336,8 @@ impl<M: Model> Instance<M> {
             return s;
         }
         if self.outputs_stale && vrs.iter().any(|&vr| self.is_output(vr)) {
-            match self.build_model() {
-                Ok(m) => {
-                    m.outputs(&mut self.reals);
-                    self.outputs_stale = false;
-                }
-                Err(e) => {
-                    return self.error(&format!("fmi2GetReal: outputs cannot be computed: {e}"))
-                }
+            if let Err(e) = self.refresh_outputs() {
+                return self.error(&format!("fmi2GetReal: outputs cannot be computed: {e}"));
             }
         }
         for (&vr, out) in vrs.iter().zip(values.iter_mut()) {
@@ -395,13 +390,26 @@ impl<M: Model> Instance<M> {
         }
         for (&vr, &value) in vrs.iter().zip(values) {
             self.reals[vr as usize] = value;
-            // A new value without a new derivative is held constant over the next step.
-            self.input_rates[vr as usize] = 0.0;
+            // A new value comes without a derivative until the master gives one.
+            self.input_rates[vr as usize] = f64::NAN;
         }
-        if initializing {
-            self.outputs_stale = true;
-        }
+        // Outputs depend on the inputs at once (u_valve, F_f, F_rod, the imposed motion...).
+        self.outputs_stale = true;
         Status::Ok
+    }
+
+    /// Recomputes the outputs for the current parameters and inputs: in initialization mode
+    /// from a model built for the purpose, afterwards from the model with its inputs updated.
+    fn refresh_outputs(&mut self) -> Result<(), String> {
+        match self.model.as_mut() {
+            Some(m) if self.phase != Phase::InitializationMode => {
+                m.set_inputs(&self.reals, &self.input_rates);
+                m.outputs(&mut self.reals);
+            }
+            _ => self.build_model()?.outputs(&mut self.reals),
+        }
+        self.outputs_stale = false;
+        Ok(())
     }
 
     pub fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Status {
@@ -510,9 +518,10 @@ impl<M: Model> Instance<M> {
                 ));
             }
         }
-        let Some(model) = self.model.as_ref() else {
+        let Some(model) = self.model.as_mut() else {
             return self.error(&format!("{f}: no model (internal error)"));
         };
+        model.set_inputs(&self.reals, &self.input_rates);
         model.output_derivatives(&mut self.output_rates);
         for (&vr, out) in vrs.iter().zip(values.iter_mut()) {
             *out = self.output_rates[vr as usize];
@@ -562,6 +571,7 @@ impl<M: Model> Instance<M> {
             if want_events { Some(&mut sink) } else { None },
         );
         model.outputs(&mut self.reals);
+        self.outputs_stale = false;
         let reached = model.time();
         for l in &lines {
             self.log(Status::Ok, "logEvents", l);
@@ -643,7 +653,7 @@ impl<M: Model> Instance<M> {
         let outputs_stale = r.u8()? != 0;
         let reals = r.f64s(M::VARIABLES.len())?;
         let input_rates = r.f64s(M::VARIABLES.len())?;
-        if input_rates.iter().any(|v| !v.is_finite()) {
+        if input_rates.iter().any(|v| v.is_infinite()) {
             return Err("state blob holds a non-finite input derivative".into());
         }
         for (var, &value) in M::VARIABLES.iter().zip(&reals) {
@@ -771,6 +781,7 @@ mod tests {
         fn output_derivatives(&self, r: &mut [f64]) {
             r[0] = 1.0;
         }
+        fn set_inputs(&mut self, _: &[f64], _: &[f64]) {}
         fn time(&self) -> f64 {
             self.t
         }

@@ -188,10 +188,13 @@ pub trait Model: Sized + Send + 'static {
     fn outputs(&self, reals: &mut [f64]);
     /// Writes the first time derivative of every output into `rates` (by value reference).
     fn output_derivatives(&self, rates: &mut [f64]);
+    /// Takes new input values (and first derivatives, NaN where none was given) between
+    /// steps, so that outputs read before the next step reflect them.
+    fn set_inputs(&mut self, reals: &[f64], input_rates: &[f64]);
     /// Current model time [s].
     fn time(&self) -> f64;
     /// Advances from `time()` to `t_end` with the inputs found in `reals`, moving linearly at
-    /// `input_rates` (by value reference; 0 where the master gave no derivative). `event` is
+    /// `input_rates` (by value reference; NaN where the master gave no derivative). `event` is
     /// told of mode switches when the master wants to see them.
     fn do_step(
         &mut self,

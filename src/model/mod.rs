@@ -50,56 +50,67 @@ pub struct Inputs {
 }
 
 /// The inputs over a communication step: the values the master set at t0, moving at the
-/// rates it gave with fmi2SetRealInputDerivatives (zero-order hold when it gave none). The
-/// imposed position moves with the imposed velocity unless its own rate was given.
+/// rates it gave with fmi2SetRealInputDerivatives (held where it gave none). Unless its own
+/// rate was given, the imposed position moves with the imposed velocity:
+/// y_in + v_in τ + ½ v̇_in τ².
 #[derive(Clone, Copy, Debug, Default)]
 pub struct InputTrack {
     pub t0: f64,
     pub value: Inputs,
     pub rate: Inputs,
+    /// y_in integrates the imposed velocity (no rate of its own was given).
+    pub y_follows_v: bool,
 }
 
 impl InputTrack {
+    /// `d` holds the rates by value reference, NaN where the master gave none.
     fn from_values(t0: f64, r: &[f64], d: &[f64]) -> Self {
-        let pick = |a: &[f64]| Inputs {
-            u: a[vr::U],
-            f_ext: a[vr::F_EXT],
-            p_s: a[vr::P_S],
-            p_t: a[vr::P_T],
-            y_ref: a[vr::Y_REF],
-            y_in: a[vr::Y_IN],
-            v_in: a[vr::V_IN],
+        let pick = |a: &[f64]| {
+            let g = |vr: usize| if a[vr].is_nan() { 0.0 } else { a[vr] };
+            Inputs {
+                u: g(vr::U),
+                f_ext: g(vr::F_EXT),
+                p_s: g(vr::P_S),
+                p_t: g(vr::P_T),
+                y_ref: g(vr::Y_REF),
+                y_in: g(vr::Y_IN),
+                v_in: g(vr::V_IN),
+            }
         };
-        let mut rate = pick(d);
-        if rate.y_in == 0.0 {
-            rate.y_in = r[vr::V_IN];
-        }
         InputTrack {
             t0,
             value: pick(r),
-            rate,
+            rate: pick(d),
+            y_follows_v: d[vr::Y_IN].is_nan(),
         }
     }
 
     /// The inputs at time t (linear in t: exact for the first-order interpolation of FMI).
     pub fn at(&self, t: f64) -> Inputs {
         let (v, r, dt) = (&self.value, &self.rate, t - self.t0);
+        let y_in = if self.y_follows_v {
+            v.y_in + (v.v_in + 0.5 * r.v_in * dt) * dt
+        } else {
+            v.y_in + r.y_in * dt
+        };
         Inputs {
             u: v.u + r.u * dt,
             f_ext: v.f_ext + r.f_ext * dt,
             p_s: v.p_s + r.p_s * dt,
             p_t: v.p_t + r.p_t * dt,
             y_ref: v.y_ref + r.y_ref * dt,
-            y_in: v.y_in + r.y_in * dt,
+            y_in,
             v_in: v.v_in + r.v_in * dt,
         }
     }
 
     fn moving(&self) -> bool {
         let r = &self.rate;
-        [r.u, r.f_ext, r.p_s, r.p_t, r.y_ref, r.y_in, r.v_in]
-            .iter()
-            .any(|&v| v != 0.0)
+        let v_moves = self.y_follows_v && self.value.v_in != 0.0;
+        v_moves
+            || [r.u, r.f_ext, r.p_s, r.p_t, r.y_ref, r.y_in, r.v_in]
+                .iter()
+                .any(|&v| v != 0.0)
     }
 }
 
@@ -142,7 +153,13 @@ impl Dynamics {
         let p = &self.p;
         let i = self.inputs.at(t);
         let (y, v) = if p.motion_input {
-            (i.y_in.clamp(0.0, p.piston.stroke), i.v_in)
+            // An imposed motion beyond a stop is held there: the stop takes the velocity.
+            let stroke = p.piston.stroke;
+            let at_stop = (i.y_in <= 0.0 && i.v_in < 0.0) || (i.y_in >= stroke && i.v_in > 0.0);
+            (
+                i.y_in.clamp(0.0, stroke),
+                if at_stop { 0.0 } else { i.v_in },
+            )
         } else {
             (x[Y], x[V])
         };
@@ -193,8 +210,13 @@ impl Dynamics {
     /// imposed motion slides in the direction of its velocity.
     fn friction(&self, pt: &Point) -> f64 {
         if self.p.motion_input {
-            let dir = if pt.v == 0.0 { 0.0 } else { pt.v.signum() };
-            return self.p.piston.friction.sliding(pt.v, dir);
+            let fr = &self.p.piston.friction;
+            if pt.v == 0.0 {
+                // Imposed rest: static friction takes the hydraulic force up to F_s.
+                let f_hyd = pt.p_a * self.p.a_a - pt.p_b * self.p.a_b;
+                return f_hyd.clamp(-fr.f_s, fr.f_s);
+            }
+            return fr.sliding(pt.v, pt.v.signum());
         }
         self.p.piston.motion(self.piston_mode, pt.v, pt.f_app).2
     }
@@ -478,12 +500,13 @@ impl Model for ServoCylinder {
         // The supply state moves only with a pump; with the ideal source p_S is the input.
         x[S_SUP] = p.fluid.log_volume(p.p_supply_start);
         (x[STROKE], x[Y_D]) = (1.0, p.y_start);
-        if p.motion_input {
-            (x[Y], x[V]) = (reals[vr::Y_IN].clamp(0.0, p.piston.stroke), reals[vr::V_IN]);
-        }
+        let imposed = |sys: &Dynamics, x: &[f64; N_STATES]| {
+            let pt = sys.point(start_time, x);
+            (pt.y, pt.v)
+        };
         let mut sys = Dynamics {
             p,
-            inputs: InputTrack::from_values(start_time, reals, &vec![0.0; reals.len()]),
+            inputs: InputTrack::from_values(start_time, reals, &vec![f64::NAN; reals.len()]),
             spool_mode: SpoolMode::Free,
             piston_mode: if p.motion_input {
                 PistonMode::SlidingPos
@@ -491,6 +514,9 @@ impl Model for ServoCylinder {
                 p.piston.initial_mode(p.y_start, 0.0)
             },
         };
+        if p.motion_input {
+            (x[Y], x[V]) = imposed(&sys, &x);
+        }
         sys.settle(start_time, &mut x);
         Ok(ServoCylinder {
             sys,
@@ -526,7 +552,14 @@ impl Model for ServoCylinder {
             *d = (*d - h0) / tau;
         }
         if self.sys.p.motion_input {
-            (r[vr::Y], r[vr::V]) = (self.sys.inputs.rate.y_in, self.sys.inputs.rate.v_in);
+            let track = &self.sys.inputs;
+            let i = track.at(t);
+            let dy = if track.y_follows_v {
+                i.v_in
+            } else {
+                track.rate.y_in
+            };
+            (r[vr::Y], r[vr::V]) = (dy, track.rate.v_in);
         } else {
             (r[vr::Y], r[vr::V]) = (dx[Y], dx[V]);
         }
@@ -542,6 +575,14 @@ impl Model for ServoCylinder {
         self.t
     }
 
+    fn set_inputs(&mut self, reals: &[f64], input_rates: &[f64]) {
+        self.sys.inputs = InputTrack::from_values(self.t, reals, input_rates);
+        if self.sys.p.motion_input {
+            let pt = self.sys.point(self.t, &self.x);
+            (self.x[Y], self.x[V]) = (pt.y, pt.v);
+        }
+    }
+
     fn do_step(
         &mut self,
         reals: &[f64],
@@ -549,7 +590,7 @@ impl Model for ServoCylinder {
         t_end: f64,
         mut event: EventSink,
     ) -> Result<(), StepFailure> {
-        self.sys.inputs = InputTrack::from_values(self.t, reals, input_rates);
+        self.set_inputs(reals, input_rates);
         let result = self
             .solver
             .integrate(&mut self.sys, &mut self.t, &mut self.x, t_end, &mut event)
