@@ -267,7 +267,8 @@ def test_initial_outputs_follow_the_start_values(unzipdir, model_description, vr
         fmu.enterInitializationMode()
         got = dict(zip(OUTPUTS, fmu.getReal([vr[n] for n in OUTPUTS])))
         assert got["y"] == 0.1 and got["v"] == 0.0 and got["x_v"] == 0.0
-        assert got["p_A"] == 1e5 and got["p_B"] == 1e5
+        # chamber states are ln ϑ(p): the start pressure comes back to within a few ulps
+        assert got["p_A"] == pytest.approx(1e5, rel=1e-13) and got["p_B"] == pytest.approx(1e5, rel=1e-13)
         assert got["F_f"] == -F_S
         # closed zero-lap valve: only the radial-clearance leak flows, P -> A and P -> B
         assert 0.0 < got["q_A"] < 1e-5 and 0.0 < got["q_B"] < 1e-5
@@ -395,7 +396,10 @@ def test_input_steps_drive_the_piston(fmu_path):
 
     hold = t <= 0.2 + 1e-12             # samples up to and including t = 0.2 s (u = 0)
     assert np.all(v[hold] == 0.0) and np.all(y[hold] == 0.1), "piston moved while u = 0"
-    assert np.all(x_v[hold] == 0.0) and np.all(r["p_A"][hold] == 1e5) and np.all(r["p_B"][hold] == 1e5)
+    # exactly held; the pressures to within a few ulps (chamber states are ln ϑ(p))
+    assert np.all(x_v[hold] == 0.0)
+    assert np.all(np.abs(np.asarray(r["p_A"])[hold] / 1e5 - 1) < 1e-13)
+    assert np.all(np.abs(np.asarray(r["p_B"])[hold] / 1e5 - 1) < 1e-13)
     f_app = 1e5 * A_A - 1e5 * A_B - 100.0
     assert np.allclose(r["F_f"][hold], f_app, rtol=1e-12, atol=0), "static friction != F_app"
     assert abs(f_app) < F_S
