@@ -435,7 +435,7 @@ pub struct ServoCylinder {
     pub sys: Dynamics,
     pub x: [f64; N_STATES],
     pub t: f64,
-    pub solver: Rosenbrock,
+    pub solver: Rosenbrock<N_STATES>,
 }
 
 impl ServoCylinder {
@@ -609,6 +609,8 @@ impl Model for ServoCylinder {
         w.u8(self.sys.spool_mode as u8);
         w.u8(self.sys.piston_mode as u8);
         w.f64(self.solver.h);
+        w.u32(self.solver.jac_age);
+        self.solver.jac.iter().for_each(|row| w.f64s(row));
     }
 
     fn restore(&mut self, r: &mut Reader) -> Result<(), String> {
@@ -618,6 +620,15 @@ impl Model for ServoCylinder {
         let piston =
             PistonMode::from_u8(r.u8()?).ok_or("state blob holds an unknown piston mode")?;
         let h = r.finite("step size")?;
+        let jac_age = r.u32()?;
+        let mut jac = [[0.0; N_STATES]; N_STATES];
+        for row in jac.iter_mut() {
+            let v = r.f64s(N_STATES)?;
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err("state blob holds a non-finite Jacobian".into());
+            }
+            row.copy_from_slice(&v);
+        }
         let x: [f64; N_STATES] = xs
             .try_into()
             .map_err(|_| "state blob: state vector length")?;
@@ -641,6 +652,8 @@ impl Model for ServoCylinder {
         self.sys.spool_mode = spool;
         self.sys.piston_mode = piston;
         self.solver.h = h;
+        self.solver.jac = jac;
+        self.solver.jac_age = jac_age;
         Ok(())
     }
 }

@@ -73,11 +73,19 @@ pub struct Stats {
     pub events: u64,
 }
 
+/// Steps a Jacobian is reused for: a W-method keeps its order with an outdated Jacobian;
+/// a rejected step with an outdated one is retried with a fresh one first.
+pub const MAX_JACOBIAN_AGE: u32 = 8;
+
 #[derive(Clone, Debug)]
-pub struct Rosenbrock {
+pub struct Rosenbrock<const N: usize> {
     pub rtol: f64,
     /// Step size to try next [s]; part of the FMU state so a restore continues identically.
     pub h: f64,
+    /// The Jacobian in use and the number of steps it has served (0: none yet). Part of the
+    /// FMU state, like h.
+    pub jac: [[f64; N]; N],
+    pub jac_age: u32,
     pub h_max: f64,
     /// Internal-step budget of one `integrate` call: bounded cost on any input.
     pub max_steps: u64,
@@ -90,26 +98,28 @@ pub struct IntegrationFailure {
     pub message: String,
 }
 
-impl Rosenbrock {
+impl<const N: usize> Rosenbrock<N> {
     pub fn new(rtol: f64) -> Self {
         Rosenbrock {
             rtol,
             h: 1e-6,
+            jac: [[0.0; N]; N],
+            jac_age: 0,
             h_max: 1e-2,
             max_steps: 2_000_000,
             stats: Stats::default(),
         }
     }
 
-    /// Finite-difference linearisation at (t, x) with f0 = f(t, x).
-    fn linearize<S: HybridSystem<N>, const N: usize>(
+    /// Finite-difference Jacobian at (t, x) with f0 = f(t, x), over the active states.
+    fn jacobian<S: HybridSystem<N>>(
         &mut self,
         sys: &S,
         t: f64,
         x: &[f64; N],
-        f0: [f64; N],
+        f0: &[f64; N],
         scale: &[f64; N],
-    ) -> Linearization<N> {
+    ) -> [[f64; N]; N] {
         let mut jac = [[0.0; N]; N];
         let mut xp = *x;
         let mut fp = [0.0; N];
@@ -125,8 +135,20 @@ impl Rosenbrock {
         }
         self.stats.jacobians += 1;
         self.stats.rhs_evals += active.iter().filter(|a| **a).count() as u64;
-        let f_t = sys.time_dependent().then(|| {
+        jac
+    }
+
+    /// ∂f/∂t at (t, x) by a forward difference, when f depends on t.
+    fn time_derivative<S: HybridSystem<N>>(
+        &mut self,
+        sys: &S,
+        t: f64,
+        x: &[f64; N],
+        f0: &[f64; N],
+    ) -> Option<[f64; N]> {
+        sys.time_dependent().then(|| {
             let d = 1.5e-8 * t.abs().max(1e-3);
+            let mut fp = [0.0; N];
             sys.rhs(t + d, x, &mut fp);
             self.stats.rhs_evals += 1;
             let mut ft = [0.0; N];
@@ -134,13 +156,12 @@ impl Rosenbrock {
                 ft[i] = (fp[i] - f0[i]) / d;
             }
             ft
-        });
-        Linearization { t, f0, jac, f_t }
+        })
     }
 
     /// One step of size h from x with linearisation `lin`; returns the new state and the
     /// scaled error norm, or None when the Newton matrix is singular.
-    fn step<S: HybridSystem<N>, const N: usize>(
+    fn step<S: HybridSystem<N>>(
         &mut self,
         sys: &S,
         x: &[f64; N],
@@ -210,7 +231,7 @@ impl Rosenbrock {
 
     /// Integrates `sys` from (t, x) to `t_end`, switching modes on the way; `log` hears of
     /// every switch. On failure (t, x) hold the last good point.
-    pub fn integrate<S: HybridSystem<N>, const N: usize>(
+    pub fn integrate<S: HybridSystem<N>>(
         &mut self,
         sys: &mut S,
         t: &mut f64,
@@ -249,7 +270,20 @@ impl Rosenbrock {
                     message: format!("non-finite derivative at t = {t} s, state {x:?}"),
                 });
             }
-            let lin = self.linearize(sys, *t, x, f0, &scale);
+            let mut fresh = self.jac_age == 0 || self.jac_age >= MAX_JACOBIAN_AGE;
+            if fresh {
+                self.jac = self.jacobian(sys, *t, x, &f0, &scale);
+                self.jac_age = 1;
+            } else {
+                self.jac_age += 1;
+            }
+            let f_t = self.time_derivative(sys, *t, x, &f0);
+            let mut lin = Linearization {
+                t: *t,
+                f0,
+                jac: self.jac,
+                f_t,
+            };
             loop {
                 let remaining = t_end - *t;
                 let mut h = self.h.min(self.h_max);
@@ -264,8 +298,17 @@ impl Rosenbrock {
                     });
                 }
                 let attempt = self.step(sys, x, &lin, h, &scale);
-                let Some((xn, err)) = attempt.filter(|(xn, e)| e.is_finite() && sys.admissible(xn))
-                else {
+                let ok = attempt.filter(|(xn, e)| e.is_finite() && sys.admissible(xn));
+                if !fresh && ok.is_none_or(|(_, e)| e > 1.0) {
+                    // Retry the same step with a fresh Jacobian before shrinking it.
+                    self.stats.rejected += 1;
+                    self.jac = self.jacobian(sys, *t, x, &lin.f0, &scale);
+                    self.jac_age = 1;
+                    lin.jac = self.jac;
+                    fresh = true;
+                    continue;
+                }
+                let Some((xn, err)) = ok else {
                     self.stats.rejected += 1;
                     self.h = 0.25 * h;
                     continue;
@@ -287,6 +330,7 @@ impl Rosenbrock {
                     *x = xe;
                     settle(sys, *t, x, &mut self.stats, log);
                     self.h = h.max(1e-9);
+                    self.jac_age = 0; // the mode changed: so did the Jacobian
                 } else {
                     *t += h;
                     *x = xn;
@@ -301,7 +345,7 @@ impl Rosenbrock {
 
     /// Finds the first zero crossing of the event functions within a step of size `h` from
     /// `x`: returns the step length just past it and the state there (an event is positive).
-    fn locate<S: HybridSystem<N>, const N: usize>(
+    fn locate<S: HybridSystem<N>>(
         &mut self,
         sys: &S,
         x: &[f64; N],
