@@ -389,12 +389,19 @@ impl<M: Model> Instance<M> {
             }
         }
         for (&vr, &value) in vrs.iter().zip(values) {
-            self.reals[vr as usize] = value;
+            let slot = &mut self.reals[vr as usize];
+            // Outputs depend on the inputs at once (u_valve, F_f, F_rod, the imposed motion):
+            // a changed value makes them stale; setting the same value again costs nothing.
+            if slot.to_bits() != value.to_bits() {
+                *slot = value;
+                self.outputs_stale = true;
+            }
             // A new value comes without a derivative until the master gives one.
             self.input_rates[vr as usize] = f64::NAN;
         }
-        // Outputs depend on the inputs at once (u_valve, F_f, F_rod, the imposed motion...).
-        self.outputs_stale = true;
+        if initializing {
+            self.outputs_stale = true;
+        }
         Status::Ok
     }
 
