@@ -366,33 +366,8 @@ def couple_libcosim(servo_fmu: str, load_fmu: str, causality: int, h: float, sto
     return out
 
 
-def _child(conn, args, kwargs) -> None:
-    try:
-        conn.send(("ok", couple_libcosim(*args, **kwargs)))
-    except BaseException as exc:  # noqa: BLE001 - everything goes back to the parent
-        conn.send(("err", RuntimeError(f"{type(exc).__name__}: {exc}")))
-    finally:
-        conn.close()
-
-
 def couple_libcosim_isolated(*args, **kwargs) -> dict:
-    """:func:`couple_libcosim` in a forked child process, so that a libcosim std::terminate
-    (it aborts the process when an FMU fails during initialization) fails the test instead of
-    killing pytest. Raises RuntimeError on any failure (with the child's exit code if it died)."""
-    import multiprocessing
-    ctx = multiprocessing.get_context("fork")
-    receiver, sender = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child, args=(sender, args, kwargs), daemon=True)
-    proc.start()
-    sender.close()
-    try:
-        kind, payload = receiver.recv()
-    except EOFError:
-        proc.join()
-        raise RuntimeError(f"libcosim child process died (exit code {proc.exitcode})") from None
-    finally:
-        receiver.close()
-    proc.join()
-    if kind == "err":
-        raise payload
-    return payload
+    """:func:`couple_libcosim` in a forked child process (cosim_util.run_forked), so that a
+    libcosim std::terminate fails the test instead of killing pytest."""
+    from cosim_util import run_forked
+    return run_forked(couple_libcosim, *args, **kwargs)

@@ -330,9 +330,9 @@ def run_libcosim(
     return collect(n_steps + 1)
 
 
-def _isolated_child(conn, args, kwargs) -> None:
+def _forked_child(conn, fn, args, kwargs) -> None:
     try:
-        conn.send(("ok", run_libcosim(*args, **kwargs)))
+        conn.send(("ok", fn(*args, **kwargs)))
     except BaseException as exc:  # noqa: BLE001 - everything goes back to the parent
         try:
             conn.send(("err", exc))
@@ -342,10 +342,13 @@ def _isolated_child(conn, args, kwargs) -> None:
         conn.close()
 
 
-def _run_isolated(*args, **kwargs) -> dict[str, np.ndarray]:
+def run_forked(fn, *args, **kwargs):
+    """``fn(*args, **kwargs)`` in a forked child process: its result or exception comes back;
+    if the child dies (libcosim aborts the process when an FMU fails during initialization)
+    :class:`LibcosimCrash` is raised with its exit code instead of pytest being killed."""
     ctx = multiprocessing.get_context("fork")
     receiver, sender = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_isolated_child, args=(sender, args, kwargs), daemon=True)
+    proc = ctx.Process(target=_forked_child, args=(sender, fn, args, kwargs), daemon=True)
     proc.start()
     sender.close()
     try:
@@ -359,3 +362,7 @@ def _run_isolated(*args, **kwargs) -> dict[str, np.ndarray]:
     if kind == "err":
         raise payload
     return payload
+
+
+def _run_isolated(*args, **kwargs) -> dict[str, np.ndarray]:
+    return run_forked(run_libcosim, *args, **kwargs)
