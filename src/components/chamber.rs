@@ -92,8 +92,9 @@ impl Fluid {
             }
             let df = -(1.0 + l_m1) * p / beta - air / p;
             let step = f / df;
-            // 1e-14 in ln p: p to 1e-14 of itself (a few ulps; tighter never terminates).
-            if step.abs() <= 1e-14 {
+            // Newton converges quadratically with |F''/F'| = O(1) in ln p: after a step below
+            // 1e-8 the remaining error is ~1e-16, within the last digits of p.
+            if step.abs() <= 1e-8 {
                 return (q - step).exp();
             }
             let mut next = q - step;

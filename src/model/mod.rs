@@ -123,6 +123,36 @@ pub struct Dynamics {
     pub piston_mode: PistonMode,
 }
 
+/// A mode switch, described only when someone listens (no allocation on the hot path).
+#[derive(Clone, Copy, Debug)]
+pub struct ModeSwitch {
+    spool: (SpoolMode, SpoolMode),
+    piston: (PistonMode, PistonMode),
+    /// Piston position [m] and applied force [N] at the switch.
+    y: f64,
+    f_app: f64,
+}
+
+impl std::fmt::Display for ModeSwitch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let ((s0, s1), (p0, p1)) = (self.spool, self.piston);
+        if s0 != s1 {
+            write!(f, "spool {s0:?} -> {s1:?}")?;
+            if p0 != p1 {
+                write!(f, ", ")?;
+            }
+        }
+        if p0 != p1 {
+            write!(
+                f,
+                "piston {p0:?} -> {p1:?} (y = {:.6} m, F_app = {:.1} N)",
+                self.y, self.f_app
+            )?;
+        }
+        Ok(())
+    }
+}
+
 /// Algebraic quantities at a state, shared by the derivatives, events and outputs.
 struct Point {
     /// The inputs at this instant.
@@ -352,7 +382,9 @@ impl HybridSystem<N_STATES> for Dynamics {
         }
     }
 
-    fn settle(&mut self, t: f64, x: &mut [f64; N_STATES]) -> Option<String> {
+    type Switch = ModeSwitch;
+
+    fn settle(&mut self, t: f64, x: &mut [f64; N_STATES]) -> Option<ModeSwitch> {
         let (spool0, piston0) = (self.spool_mode, self.piston_mode);
         let x_ref = self.p.spool.reference(self.point(t, x).u);
         let (mut xv, mut vv) = (x[X_V], x[V_V]);
@@ -370,17 +402,13 @@ impl HybridSystem<N_STATES> for Dynamics {
                 .settle(self.piston_mode, &mut y, &mut v, f_app);
             (x[Y], x[V]) = (y, v);
         }
-        let mut what = Vec::new();
-        if spool0 != self.spool_mode {
-            what.push(format!("spool {spool0:?} -> {:?}", self.spool_mode));
-        }
-        if piston0 != self.piston_mode {
-            what.push(format!(
-                "piston {piston0:?} -> {:?} (y = {y:.6} m, F_app = {f_app:.1} N)",
-                self.piston_mode
-            ));
-        }
-        (!what.is_empty()).then(|| what.join(", "))
+        let switch = ModeSwitch {
+            spool: (spool0, self.spool_mode),
+            piston: (piston0, self.piston_mode),
+            y,
+            f_app,
+        };
+        (spool0 != self.spool_mode || piston0 != self.piston_mode).then_some(switch)
     }
 
     fn admissible(&self, x: &[f64; N_STATES]) -> bool {

@@ -23,9 +23,11 @@ pub trait HybridSystem<const N: usize> {
     /// Calls `g` with each event function of the current mode at (t, x); all are ≤ 0 while
     /// the mode is consistent.
     fn events(&self, t: f64, x: &[f64; N], g: &mut dyn FnMut(f64));
+    /// What a mode switch reports; formatted only when the master listens.
+    type Switch: std::fmt::Display;
     /// Applies the switching rules at (t, x) (which they may project, e.g. v = 0 at a stop);
-    /// returns a description of what switched, if anything.
-    fn settle(&mut self, t: f64, x: &mut [f64; N]) -> Option<String>;
+    /// returns what switched, if anything.
+    fn settle(&mut self, t: f64, x: &mut [f64; N]) -> Option<Self::Switch>;
     /// False for states the physics excludes (e.g. a non-positive absolute pressure): the
     /// step that produced it is rejected and retried smaller.
     fn admissible(&self, x: &[f64; N]) -> bool;

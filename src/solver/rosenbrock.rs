@@ -170,14 +170,25 @@ impl<const N: usize> Rosenbrock<N> {
         scale: &[f64; N],
     ) -> Option<([f64; N], f64)> {
         let jac = &lin.jac;
-        let mut w = [[0.0; N]; N];
-        for i in 0..N {
-            for j in 0..N {
-                w[i][j] = -h * GAMMA * jac[i][j];
+        // Only the moving states enter the Newton matrix: the others have zero rows in J and
+        // zero increments, so W is packed to its active block.
+        let active = sys.active();
+        let mut idx = [0usize; N];
+        let mut na = 0;
+        for (i, &a) in active.iter().enumerate() {
+            if a {
+                idx[na] = i;
+                na += 1;
             }
-            w[i][i] += 1.0;
         }
-        let lu = Lu::factor(w)?;
+        let mut w = [[0.0; N]; N];
+        for r in 0..na {
+            for c in 0..na {
+                w[r][c] = -h * GAMMA * jac[idx[r]][idx[c]];
+            }
+            w[r][r] += 1.0;
+        }
+        let lu = Lu::factor(w, na)?;
         let mut k = [[0.0; N]; 4];
         for s in 0..4 {
             let mut rhs = [0.0; N];
@@ -194,8 +205,11 @@ impl<const N: usize> Rosenbrock<N> {
                 }
                 sys.rhs(lin.t + ALPHA_SUM[s] * h, &xs, &mut rhs);
                 self.stats.rhs_evals += 1;
-                for i in 0..N {
-                    rhs[i] += (0..N).map(|j| jac[i][j] * coupling[j]).sum::<f64>();
+                for &i in &idx[..na] {
+                    rhs[i] += idx[..na]
+                        .iter()
+                        .map(|&j| jac[i][j] * coupling[j])
+                        .sum::<f64>();
                 }
             }
             if let Some(ft) = &lin.f_t {
@@ -203,15 +217,17 @@ impl<const N: usize> Rosenbrock<N> {
                     rhs[i] += GAMMA_SUM[s] * h * ft[i];
                 }
             }
-            for r in rhs.iter_mut() {
-                *r *= h;
+            let mut packed = [0.0; N];
+            for r in 0..na {
+                packed[r] = h * rhs[idx[r]];
             }
-            lu.solve(&mut rhs);
-            k[s] = rhs;
+            lu.solve(&mut packed);
+            for r in 0..na {
+                k[s][idx[r]] = packed[r];
+            }
         }
         let mut xn = *x;
         let mut err = 0.0;
-        let active = sys.active();
         let mut n_active = 0;
         for i in 0..N {
             let (mut inc, mut e) = (0.0, 0.0);
@@ -245,7 +261,7 @@ impl<const N: usize> Rosenbrock<N> {
                 if let Some(what) = sys.settle(t, x) {
                     stats.events += 1;
                     if let Some(l) = log.as_mut() {
-                        l(t, &what);
+                        l(t, &what.to_string());
                     }
                 }
             };
@@ -401,6 +417,7 @@ mod tests {
             dx[1] = -x[1];
         }
         fn events(&self, _t: f64, _x: &[f64; 2], _g: &mut dyn FnMut(f64)) {}
+        type Switch = String;
         fn settle(&mut self, _t: f64, _x: &mut [f64; 2]) -> Option<String> {
             None
         }
@@ -444,6 +461,7 @@ mod tests {
                 g(-x[0]);
             }
         }
+        type Switch = String;
         fn settle(&mut self, _t: f64, x: &mut [f64; 2]) -> Option<String> {
             if !self.landed && x[0] < 0.0 {
                 self.landed = true;
