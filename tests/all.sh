@@ -22,6 +22,10 @@ for line in sys.stdin:
 valgrind --error-exitcode=1 --leak-check=full --errors-for-leak-kinds=definite,indirect --show-leak-kinds=definite,indirect -q \
     "$c_abi" --test-threads=1 whole_call misuse fmu_state all_34
 
+# Fuzzing: a short bounded libFuzzer run of random FMI call sequences through the C ABI
+# (the long campaign's figures are in the README).
+bash tests/fuzz.sh 20000
+
 venv=target/venv
 req=tests/python/requirements.txt
 stamp="$venv/.requirements"
