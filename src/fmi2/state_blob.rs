@@ -165,3 +165,32 @@ impl<'a> Reader<'a> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_blob_of_another_model_or_version_is_refused_before_its_payload_is_read() {
+        let mut w = Writer::default();
+        w.f64(1.5);
+        w.u8(2);
+        let blob = w.finish("{model-a}");
+        let mut r = Reader::open(&blob, "{model-a}").expect("own blob");
+        assert_eq!((r.f64().unwrap(), r.u8().unwrap()), (1.5, 2));
+        assert!(r.end().is_ok());
+        let e = Reader::open(&blob, "{model-b}").err().unwrap();
+        assert!(e.contains("another model"), "{e}");
+        let mut old = blob.clone();
+        old[8..12].copy_from_slice(&(FORMAT_VERSION + 1).to_le_bytes());
+        assert!(Reader::open(&old, "{model-a}")
+            .err()
+            .unwrap()
+            .contains("format version"));
+        // Reading past the payload is an error, not a panic.
+        let mut r = Reader::open(&blob, "{model-a}").unwrap();
+        r.f64().unwrap();
+        r.u8().unwrap();
+        assert!(r.u32().is_err());
+    }
+}
