@@ -87,8 +87,11 @@ pub struct Rosenbrock<const N: usize> {
     pub jac: [[f64; N]; N],
     pub jac_age: u32,
     pub h_max: f64,
-    /// Internal-step budget of one `integrate` call: bounded cost on any input.
+    /// Internal-step budget: `max_steps` per `integrate` call plus `max_steps_per_second`
+    /// per simulated second — bounded cost on any input, ample for violent scenarios (the
+    /// cavitating position servo needs 2·10³ steps per second at rtol 1e-5, 8·10⁴ at 1e-10).
     pub max_steps: u64,
+    pub max_steps_per_second: f64,
     pub stats: Stats,
 }
 
@@ -106,7 +109,8 @@ impl<const N: usize> Rosenbrock<N> {
             jac: [[0.0; N]; N],
             jac_age: 0,
             h_max: 1e-2,
-            max_steps: 2_000_000,
+            max_steps: 50_000,
+            max_steps_per_second: 5e5,
             stats: Stats::default(),
         }
     }
@@ -268,14 +272,15 @@ impl<const N: usize> Rosenbrock<N> {
         settle(sys, *t, x, &mut self.stats, log);
         let mut f0 = [0.0; N];
         let mut steps = 0u64;
+        let span = (t_end - *t).max(0.0);
+        let budget = self.max_steps + (self.max_steps_per_second * span) as u64;
         let eps_t = 1e-12 * t_end.abs().max(1.0);
         while t_end - *t > eps_t {
             steps += 1;
-            if steps > self.max_steps {
+            if steps > budget {
                 return Err(IntegrationFailure {
                     message: format!(
-                        "more than {} internal steps in one communication step",
-                        self.max_steps
+                        "more than {budget} internal steps for {span} s of simulated time (the step budget)"
                     ),
                 });
             }
