@@ -429,7 +429,7 @@ fn misuse_is_refused_with_a_message_and_the_instance_stays_usable() {
         lines(&log)
             .last()
             .unwrap()
-            .contains("load.m = -1 kg must be greater than 0 kg"),
+            .contains("load.m = -1 kg is below its minimum 0.001 kg"),
         "{:?}",
         lines(&log).last()
     );

@@ -398,7 +398,7 @@ fn bad_scenario_files_say_which_key_which_value_and_what_is_allowed() {
     refused(
         "range.json",
         r#"{"stop_time": 1, "parameters": {"load.m": -1}}"#,
-        &["range.json: parameters.load.m: load.m = -1 kg must be greater than 0 kg"],
+        &["range.json: parameters.load.m: load.m = -1 kg is below its minimum 0.001 kg"],
     );
     refused(
         "item.toml",

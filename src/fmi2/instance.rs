@@ -102,6 +102,9 @@ fn enum_start_values<M: Model>() -> Vec<i32> {
     M::ENUM_VARIABLES.iter().map(|v| v.start).collect()
 }
 
+/// The finest relative tolerance the integrator is asked to honour.
+pub const MIN_TOLERANCE: f64 = 1e-12;
+
 /// Relative closeness of two communication points: float noise such as 1/60 s steps summed
 /// by the master must not be mistaken for a skipped or repeated step.
 pub fn is_close(a: f64, b: f64) -> bool {
@@ -246,9 +249,11 @@ impl<M: Model> Instance<M> {
             return s;
         }
         if let Some(t) = tolerance {
-            if !(t.is_finite() && t > 0.0 && t < 1.0) {
+            // Below 1e-12 a double-precision integrator cannot honour the request: it would
+            // grind through ever smaller steps (found by fuzzing) instead of saying so.
+            if !(t.is_finite() && (MIN_TOLERANCE..1.0).contains(&t)) {
                 return self.error(&format!(
-                    "fmi2SetupExperiment: tolerance = {t} must lie in (0, 1)"
+                    "fmi2SetupExperiment: tolerance = {t} must lie in [{MIN_TOLERANCE:e}, 1)"
                 ));
             }
         }
@@ -676,7 +681,7 @@ impl<M: Model> Instance<M> {
             }
         }
         if stop_time.is_some_and(|s| !s.is_finite())
-            || tolerance.is_some_and(|t| !(t > 0.0 && t < 1.0))
+            || tolerance.is_some_and(|t| !(MIN_TOLERANCE..1.0).contains(&t))
         {
             return Err("state blob holds an invalid stop time or tolerance".into());
         }

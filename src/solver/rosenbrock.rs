@@ -346,7 +346,8 @@ impl<const N: usize> Rosenbrock<N> {
                     5.0
                 };
                 if max_event(sys, *t + h, &xn) > 0.0 {
-                    let (tau, xe) = self.locate(sys, x, &lin, h, &scale);
+                    let (tau, xe, tries) = self.locate(sys, x, &lin, h, &scale);
+                    steps += tries; // the location's trial steps count against the budget
                     *t += tau;
                     *x = xe;
                     settle(sys, *t, x, &mut self.stats, log);
@@ -373,7 +374,8 @@ impl<const N: usize> Rosenbrock<N> {
         lin: &Linearization<N>,
         h: f64,
         scale: &[f64; N],
-    ) -> (f64, [f64; N]) {
+    ) -> (f64, [f64; N], u64) {
+        let mut tries = 0u64;
         let at = |tau: f64, me: &mut Self| -> Option<([f64; N], f64)> {
             let (xn, _) = me.step(sys, x, lin, tau, scale)?;
             Some((xn, max_event(sys, lin.t + tau, &xn)))
@@ -391,6 +393,7 @@ impl<const N: usize> Rosenbrock<N> {
             if !(tau > lo && tau < hi) {
                 tau = 0.5 * (lo + hi);
             }
+            tries += 1;
             let Some((xt, g)) = at(tau, self) else { break };
             if g > 0.0 {
                 (hi, x_hi, g_hi) = (tau, xt, g);
@@ -406,7 +409,7 @@ impl<const N: usize> Rosenbrock<N> {
                 side = -1;
             }
         }
-        (hi, x_hi)
+        (hi, x_hi, tries)
     }
 }
 

@@ -909,7 +909,7 @@ mod tests {
         );
         let e = toml_err("stop_time = 1\n[parameters]\n\"load.m\" = -1\n");
         assert!(
-            e.contains("load.m = -1 kg must be greater than 0 kg"),
+            e.contains("load.m = -1 kg is below its minimum 0.001 kg"),
             "{e}"
         );
         let e = toml_err("stop_time = 1\n[parameters]\n\"control.mode\" = \"pid\"\n");
