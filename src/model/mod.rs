@@ -546,6 +546,11 @@ impl Model for ServoCylinder {
             (x[Y], x[V]) = imposed(&sys, &x);
         }
         sys.settle(start_time, &mut x);
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            return Err(format!(
+                "the initial state is not finite (state {i}): check the start values"
+            ));
+        }
         Ok(ServoCylinder {
             sys,
             x,
@@ -637,8 +642,13 @@ impl Model for ServoCylinder {
         w.u8(self.sys.spool_mode as u8);
         w.u8(self.sys.piston_mode as u8);
         w.f64(self.solver.h);
-        w.u32(self.solver.jac_age);
-        self.solver.jac.iter().for_each(|row| w.f64s(row));
+        // A Jacobian that overflowed is never used again (the next step recomputes it at the
+        // same point): store it as absent so that the blob stays finite and restorable.
+        let jac_ok = self.solver.jac.iter().flatten().all(|v| v.is_finite());
+        w.u32(if jac_ok { self.solver.jac_age } else { 0 });
+        let zero = [[0.0; N_STATES]; N_STATES];
+        let jac = if jac_ok { &self.solver.jac } else { &zero };
+        jac.iter().for_each(|row| w.f64s(row));
     }
 
     fn restore(&mut self, r: &mut Reader) -> Result<(), String> {
