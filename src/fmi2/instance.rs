@@ -351,6 +351,13 @@ impl<M: Model> Instance<M> {
                 None => return self.unknown_vr("fmi2GetReal", "Real", vr),
             }
         }
+        // Never a non-finite value with fmi2OK (after a step failed on one, for instance).
+        if let Some((&vr, v)) = vrs.iter().zip(values.iter()).find(|(_, v)| !v.is_finite()) {
+            let name = M::VARIABLES[vr as usize].name;
+            return self.error(&format!(
+                "fmi2GetReal: {name} = {v} is not finite (the last step failed)"
+            ));
+        }
         Status::Ok
     }
 

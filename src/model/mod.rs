@@ -676,7 +676,8 @@ impl Model for ServoCylinder {
             return bad("a non-finite state");
         }
 
-        if !(0.0..=p.piston.stroke).contains(&x[Y]) || x[X_V].abs() > p.spool.x_max {
+        // A spool held at its stop may sit a few ulps past x_max: accept what the FMU makes.
+        if !(0.0..=p.piston.stroke).contains(&x[Y]) || x[X_V].abs() > p.spool.x_max * (1.0 + 1e-9) {
             return bad("a piston or spool position outside its stroke");
         }
         if (!piston.is_sliding() && x[V] != 0.0) || (spool != SpoolMode::Free && x[V_V] != 0.0) {
