@@ -18,14 +18,11 @@ impl ReliefValve {
         ((p_pa - self.p_crack).max(0.0) - s_pa) / self.tau
     }
 
-    /// Flow to tank [m³/s] at opening s; zero once the upstream pressure no longer exceeds
-    /// the tank's (a poppet cannot pump backwards).
+    /// Flow to tank [m³/s] at opening s: k·s, but never more than the gradient times the drop
+    /// across the valve (continuous in p: a poppet still open as p falls to the tank
+    /// pressure passes less and less, and cannot pump backwards).
     pub fn flow(&self, s_pa: f64, p_pa: f64, p_tank_pa: f64) -> f64 {
-        if p_pa <= p_tank_pa {
-            0.0
-        } else {
-            self.gradient * s_pa.max(0.0)
-        }
+        self.gradient * s_pa.min(p_pa - p_tank_pa).max(0.0)
     }
 }
 
@@ -47,5 +44,21 @@ mod tests {
         assert!((r.flow(s_steady, p, 1e5) - 7.958e-3).abs() < 1e-12);
         assert_eq!(r.opening_rate(0.0, 19e6), 0.0);
         assert!(r.opening_rate(1e5, 19e6) < 0.0, "closes below cracking");
+    }
+
+    #[test]
+    fn flow_is_continuous_as_the_supply_falls_to_the_tank_pressure() {
+        // A tank pressure above cracking must not make the flow jump at p = p_T (fuzzing
+        // found the supply volume chattering there).
+        let r = ReliefValve {
+            p_crack: 20e6,
+            gradient: 1e-9,
+            tau: 1e-3,
+        };
+        let (s, p_t) = (2e6, 30e6);
+        assert_eq!(r.flow(s, p_t, p_t), 0.0);
+        assert!((r.flow(s, p_t + 1.0, p_t) - 1e-9).abs() < 1e-21);
+        assert_eq!(r.flow(s, p_t - 1.0, p_t), 0.0);
+        assert_eq!(r.flow(s, p_t + 3e6, p_t), 1e-9 * s);
     }
 }

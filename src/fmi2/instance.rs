@@ -567,6 +567,12 @@ impl<M: Model> Instance<M> {
             ));
         }
         let t_end = t + h;
+        if !(t_end.is_finite() && t_end > t) {
+            return self.error(&format!(
+                "fmi2DoStep: currentCommunicationPoint + communicationStepSize = {t} + {h} s \
+                 is {t_end} s: time must stay finite and advance"
+            ));
+        }
         if let Some(stop) = self.stop_time {
             if t_end > stop && !is_close(t_end, stop) {
                 return self.error(&format!(
@@ -729,6 +735,15 @@ impl<M: Model> Instance<M> {
             return Err(format!(
                 "state blob in state {phase:?} carries no model state"
             ));
+        }
+        if let Some(m) = &model {
+            if m.time() != time || time < start_time {
+                return Err(format!(
+                    "state blob: model time {} s, instance time {time} s and start time \
+                     {start_time} s are inconsistent",
+                    m.time()
+                ));
+            }
         }
         Ok(Snapshot {
             phase,

@@ -276,14 +276,6 @@ impl<const N: usize> Rosenbrock<N> {
         let budget = self.max_steps + (self.max_steps_per_second * span) as u64;
         let eps_t = 1e-12 * t_end.abs().max(1.0);
         while t_end - *t > eps_t {
-            steps += 1;
-            if steps > budget {
-                return Err(IntegrationFailure {
-                    message: format!(
-                        "more than {budget} internal steps for {span} s of simulated time (the step budget)"
-                    ),
-                });
-            }
             sys.rhs(*t, x, &mut f0);
             self.stats.rhs_evals += 1;
             if f0.iter().any(|v| !v.is_finite()) {
@@ -305,6 +297,9 @@ impl<const N: usize> Rosenbrock<N> {
                 jac: self.jac,
                 f_t,
             };
+            // The last rejected step size: a retry is always smaller (snapping to the end of
+            // the step could otherwise restore the size just rejected, forever).
+            let mut rejected_h = f64::INFINITY;
             loop {
                 let remaining = t_end - *t;
                 let mut h = self.h.min(self.h_max);
@@ -313,6 +308,9 @@ impl<const N: usize> Rosenbrock<N> {
                 } else if h > 0.5 * remaining {
                     h = 0.5 * remaining; // two even steps instead of a sliver at the end
                 }
+                if h >= rejected_h {
+                    h = self.h.min(self.h_max);
+                }
                 if h < 1e-14 * t.abs().max(1.0) {
                     return Err(IntegrationFailure {
                         message: format!("step size underflow (h = {h:e} s) at t = {t} s"),
@@ -320,6 +318,10 @@ impl<const N: usize> Rosenbrock<N> {
                 }
                 let attempt = self.step(sys, x, &lin, h, &scale);
                 let ok = attempt.filter(|(xn, e)| e.is_finite() && sys.admissible(xn));
+                steps += 1; // every attempt counts against the budget
+                if steps > budget {
+                    return Err(over_budget(budget, span));
+                }
                 if !fresh && ok.is_none_or(|(_, e)| e > 1.0) {
                     // Retry the same step with a fresh Jacobian before shrinking it.
                     self.stats.rejected += 1;
@@ -332,11 +334,13 @@ impl<const N: usize> Rosenbrock<N> {
                 let Some((xn, err)) = ok else {
                     self.stats.rejected += 1;
                     self.h = 0.25 * h;
+                    rejected_h = h;
                     continue;
                 };
                 if err > 1.0 {
                     self.stats.rejected += 1;
                     self.h = h * (0.9 * err.powf(-1.0 / 3.0)).max(0.2);
+                    rejected_h = h;
                     continue;
                 }
                 self.stats.steps += 1;
@@ -410,6 +414,14 @@ impl<const N: usize> Rosenbrock<N> {
             }
         }
         (hi, x_hi, tries)
+    }
+}
+
+fn over_budget(budget: u64, span: f64) -> IntegrationFailure {
+    IntegrationFailure {
+        message: format!(
+            "more than {budget} internal step attempts for {span} s of simulated time (the step budget)"
+        ),
     }
 }
 
@@ -499,5 +511,44 @@ mod tests {
         assert!((when - exact).abs() < 1e-9, "{when} vs {exact}");
         assert_eq!(x, [0.0, 0.0]);
         assert_eq!(s.stats.events, 1);
+    }
+
+    /// dx/dt = 1 where the states past a limit just short of the end are inadmissible.
+    struct Wall;
+    impl HybridSystem<1> for Wall {
+        fn rhs(&self, _t: f64, _x: &[f64; 1], dx: &mut [f64; 1]) {
+            dx[0] = 1.0;
+        }
+        fn events(&self, _t: f64, _x: &[f64; 1], _g: &mut dyn FnMut(f64)) {}
+        type Switch = String;
+        fn settle(&mut self, _t: f64, _x: &mut [f64; 1]) -> Option<String> {
+            None
+        }
+        fn admissible(&self, x: &[f64; 1]) -> bool {
+            x[0] <= 1.0 - 1.1e-12
+        }
+        fn scale(&self) -> [f64; 1] {
+            [1.0]
+        }
+    }
+
+    #[test]
+    fn a_rejected_last_sliver_of_a_step_is_retried_smaller_not_forever() {
+        // Fuzzing found the end-of-step snap restoring the rejected size: an endless loop.
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let mut s = Rosenbrock::new(1e-6);
+            let t0 = 1.0 - 1.2e-12;
+            let (mut t, mut x) = (t0, [t0]);
+            let r = s.integrate(&mut Wall, &mut t, &mut x, 1.0, &mut None);
+            let _ = tx.send((r.is_ok(), s.stats.rejected));
+        });
+        let (ok, rejected) = rx
+            .recv_timeout(std::time::Duration::from_secs(20))
+            .expect("integrate returned");
+        assert!(
+            !ok && (2..100).contains(&rejected),
+            "ok = {ok}, {rejected} rejections"
+        );
     }
 }

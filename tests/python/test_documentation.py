@@ -110,7 +110,7 @@ def test_every_variable_is_documented_with_its_unit_range_and_start(fmu_files, p
 
 def test_exclusive_minimums_are_marked(page):
     # variables.txt "(0": the XML says min="0", the FMU refuses 0 itself.
-    assert page.rows["fluid.beta"]["min"].strip() == "> 0"
+    assert page.rows["valve.Cd"]["min"].strip() == "> 0"
     assert page.rows["cylinder.y_start"]["min"].strip() == "0"
 
 

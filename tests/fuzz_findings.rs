@@ -1,0 +1,105 @@
+//! Regression tests for what fuzzing the C ABI found (tests/fuzz.sh): each reproduces one
+//! input that crashed, hung or broke an invariant, and runs under a watchdog so that a
+//! regression fails instead of hanging the suite.
+
+mod common;
+
+use common::vr;
+use servo_cylinder::fmi2::instance::Instance;
+use servo_cylinder::fmi2::{Model, Status};
+use servo_cylinder::ExportedModel as M;
+use std::sync::mpsc;
+use std::time::Duration;
+
+/// Runs `f` on its own thread and fails if it takes longer than `limit`.
+fn within<T: Send + 'static>(limit: Duration, f: impl FnOnce() -> T + Send + 'static) -> T {
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(f());
+    });
+    rx.recv_timeout(limit)
+        .unwrap_or_else(|_| panic!("did not finish within {limit:?}"))
+}
+
+fn instance(t0: f64, tol: f64, values: &[(&str, f64)]) -> (Instance<M>, Status) {
+    let mut inst = Instance::<M>::new(M::INSTANTIATION_TOKEN, None, None, false)
+        .map_err(|e| e.1)
+        .unwrap();
+    assert_eq!(inst.setup_experiment(Some(tol), t0, None), Status::Ok);
+    assert_eq!(inst.enter_initialization_mode(), Status::Ok);
+    for (n, v) in values {
+        assert_eq!(inst.set_real(&[vr(n)], &[*v]), Status::Ok, "{n} = {v}");
+    }
+    let s = inst.exit_initialization_mode();
+    (inst, s)
+}
+
+#[test]
+fn a_rejected_step_near_the_end_of_a_step_at_large_time_terminates() {
+    let s = within(Duration::from_secs(60), || {
+        let (mut inst, s) = instance(1e6, 1e-4, &[("F_ext", -9.76e8)]);
+        assert_eq!(s, Status::Ok);
+        inst.do_step(1e6, 1e-6)
+    });
+    assert!(matches!(s, Status::Ok | Status::Discard), "{s:?}");
+}
+
+#[test]
+fn a_step_whose_end_time_overflows_or_does_not_advance_is_refused() {
+    let (mut inst, s) = instance(1.7e308, 1e-4, &[]);
+    assert_eq!(s, Status::Ok);
+    assert_eq!(inst.do_step(1.7e308, 1e308), Status::Error);
+    let (mut inst, _) = instance(1e6, 1e-4, &[]);
+    assert_eq!(inst.do_step(1e6, 1e-20), Status::Error);
+    // Refused before anything moved: a valid step still goes.
+    assert_eq!(inst.do_step(1e6, 1e-3), Status::Ok);
+}
+
+#[test]
+fn a_state_blob_whose_model_time_differs_from_its_instance_time_is_refused() {
+    use servo_cylinder::fmi2::state_blob::fnv1a;
+    let (mut inst, _) = instance(0.0, 1e-4, &[]);
+    assert_eq!(inst.do_step(0.0, 0.02), Status::Ok);
+    let blob = inst.save_state();
+    assert!(inst.restore_state(&blob).is_ok());
+    // The instance time sits after the envelope, the phase byte, the start time and the
+    // optional stop time and tolerance; re-seal the checksum so only the gap is wrong.
+    let token = M::INSTANTIATION_TOKEN.len();
+    let at = 16 + token + 8 + 1 + 8 + 9 + 9;
+    assert_eq!(blob[at..at + 8], 0.02f64.to_le_bytes());
+    let mut bad = blob.clone();
+    bad[at..at + 8].copy_from_slice(&0.03f64.to_le_bytes());
+    let n = bad.len() - 8;
+    let sum = fnv1a(&bad[..n]);
+    bad[n..].copy_from_slice(&sum.to_le_bytes());
+    let err = inst
+        .restore_state(&bad)
+        .expect_err("a time gap must be refused");
+    assert!(err.contains("inconsistent"), "{err}");
+    // Nothing was applied: the instance continues from 0.02 s.
+    assert_eq!(inst.do_step(0.02, 0.01), Status::Ok);
+}
+
+#[test]
+fn a_tank_pressure_above_the_relief_setting_does_not_make_the_supply_chatter() {
+    // Fuzzing found 50 000 steps and 170 000 rejections per simulated second here, from a
+    // relief flow that jumped where the supply pressure met the tank pressure.
+    let mut sim = common::Sim::with_modes(&[("supply.model", 2)], &[("p_T", 3e7)], 1e-4);
+    sim.run(1.0, 1e-2, |_| {});
+    let stats = sim.stats();
+    assert!(stats.steps + stats.rejected < 2_000, "{stats:?}");
+    // The open relief passes its gradient times the drop to tank, and the supply volume
+    // balances: pump = relief + valve.
+    let (q_pump, q_relief, q_p) = (sim.get("q_pump"), sim.get("q_relief"), sim.get("q_P"));
+    let dp = sim.get("p_supply") - 3e7;
+    assert!(dp > 0.0, "{dp}");
+    assert!(
+        (q_relief - 1.25e-9 * dp).abs() < 1e-9 * q_relief,
+        "{q_relief} at {dp} Pa"
+    );
+    let residual = q_pump - q_relief - q_p;
+    assert!(
+        residual.abs() < 1e-3 * q_pump,
+        "{q_pump} - {q_relief} - {q_p}"
+    );
+}
