@@ -151,32 +151,6 @@ thread_local! {
 }
 static HOOK: Once = Once::new();
 static TOLERATE_CAUGHT: AtomicBool = AtomicBool::new(false);
-/// FMI_FUZZ_KNOWN_BUGS=name,name,...: do not generate inputs that re-find a reported bug, so
-/// that a campaign can go on past it. Names:
-/// - t_end_overflow: fmi2DoStep accepting t + h = inf (no huge h at huge t);
-/// - step_rejection_loop: the integrator's endless retry when the rest of a step is within
-///   1.25 * 1e-12 |t| (start times kept within ±1e3 s);
-/// - state_time_gap: a state blob whose model time differs from its instance time (mutations
-///   of checksum-fixed blobs leave those two numbers alone);
-/// - tiny_rho: a fluid density so small (< 1e-299 kg/m3, yet inside its limits) that the
-///   orifice flows overflow to inf and fmi2GetReal returns them with fmi2OK (fluid.rho is kept
-///   at or above 1e-200);
-/// - tiny_stribeck: a Stribeck velocity friction.v_s <= 1e-8 m/s (inside its limits), with
-///   which the integrator re-locates the same stick-slip event every internal step and one
-///   fmi2DoStep takes about a minute (friction.v_s is kept at or above 1e-7);
-/// - stopped_spool_drift: a spool held at its stop drifts a few ulps past x_max, and the state
-///   saved then is refused on restore ("a piston or spool position outside its stroke"): the
-///   round-trip invariants let that one refusal pass;
-/// - tiny_tolerance: a relative tolerance near machine epsilon is accepted and makes every
-///   step cost tens of milliseconds (tolerances are kept at or above 1e-10).
-static AVOID_T_END_OVERFLOW: AtomicBool = AtomicBool::new(false);
-static AVOID_STEP_REJECTION_LOOP: AtomicBool = AtomicBool::new(false);
-static AVOID_STATE_TIME_GAP: AtomicBool = AtomicBool::new(false);
-static AVOID_TINY_RHO: AtomicBool = AtomicBool::new(false);
-static AVOID_TINY_STRIBECK: AtomicBool = AtomicBool::new(false);
-static ALLOW_STOP_DRIFT: AtomicBool = AtomicBool::new(false);
-static AVOID_TINY_TOLERANCE: AtomicBool = AtomicBool::new(false);
-const STOP_DRIFT_MESSAGE: &str = "a piston or spool position outside its stroke";
 
 
 /// Wraps libFuzzer's abort-on-panic hook: a panic while an FMI call runs is recorded (and left
@@ -188,15 +162,6 @@ fn install_hook() {
             Ordering::Relaxed,
         );
         TRACE.store(std::env::var_os("FMI_FUZZ_TRACE").is_some(), Ordering::Relaxed);
-        let known = std::env::var("FMI_FUZZ_KNOWN_BUGS").unwrap_or_default();
-        let has = |name: &str| known.split(',').any(|b| b.trim() == name);
-        AVOID_T_END_OVERFLOW.store(has("t_end_overflow"), Ordering::Relaxed);
-        AVOID_STEP_REJECTION_LOOP.store(has("step_rejection_loop"), Ordering::Relaxed);
-        AVOID_STATE_TIME_GAP.store(has("state_time_gap"), Ordering::Relaxed);
-        AVOID_TINY_RHO.store(has("tiny_rho"), Ordering::Relaxed);
-        AVOID_TINY_STRIBECK.store(has("tiny_stribeck"), Ordering::Relaxed);
-        ALLOW_STOP_DRIFT.store(has("stopped_spool_drift"), Ordering::Relaxed);
-        AVOID_TINY_TOLERANCE.store(has("tiny_tolerance"), Ordering::Relaxed);
         let prev = std::panic::take_hook();
         std::panic::set_hook(Box::new(move |info| {
             if IN_CALL.with(|c| c.get()) {
@@ -347,21 +312,6 @@ impl<'a> Gen<'a> {
     /// A value for variable `vr`: mostly inside its limits, sometimes on or past them, sometimes
     /// anything at all.
     fn real_for(&mut self, vr: u32) -> f64 {
-        let x = self.real_for_raw(vr);
-        let name = VARIABLES.get(vr as usize).map_or("", |v| v.name);
-        if name == "fluid.rho" && AVOID_TINY_RHO.load(Ordering::Relaxed) && x > 0.0 && x < 1e-200 {
-            1e-200
-        } else if name == "friction.v_s"
-            && AVOID_TINY_STRIBECK.load(Ordering::Relaxed)
-            && x > 0.0
-            && x < 1e-7
-        {
-            1e-7
-        } else {
-            x
-        }
-    }
-    fn real_for_raw(&mut self, vr: u32) -> f64 {
         let Some(v) = VARIABLES.get(vr as usize) else {
             return self.any_f64();
         };
@@ -423,26 +373,16 @@ impl<'a> Gen<'a> {
         }
     }
     fn tolerance(&mut self) -> f64 {
-        let t = match self.below(8) {
+        match self.below(8) {
             0..=4 => [1e-6, 1e-4, 1e-3, 1e-5, 1e-8, 1e-2, 0.5, 1e-7][self.below(8)],
             _ => self.any_f64(),
-        };
-        if AVOID_TINY_TOLERANCE.load(Ordering::Relaxed) && t > 0.0 && t < 1e-10 {
-            1e-10
-        } else {
-            t
         }
     }
     fn start_time(&mut self) -> f64 {
-        let t = match self.below(8) {
+        match self.below(8) {
             0..=3 => 0.0,
             4 => [1.0, 10.0, 1e3, -1.0, 1e6, 0.25, -1e3, 1e-9][self.below(8)],
             _ => self.any_f64(),
-        };
-        if AVOID_STEP_REJECTION_LOOP.load(Ordering::Relaxed) && t.is_finite() && t.abs() > 1e3 {
-            t % 1e3
-        } else {
-            t
         }
     }
     fn stop_time(&mut self, start: f64) -> f64 {
@@ -540,31 +480,6 @@ impl Target {
             Target::Slot(i) if !w.comps[*i].c.is_null() => Some(*i),
             _ => None,
         }
-    }
-}
-
-/// Whether a refused state round trip of `blob` is the known stopped-spool drift (and that is
-/// allowed): the FMU's own decoder says why, whether or not the instance has a logger.
-fn known_stop_drift(blob: &[u8]) -> bool {
-    ALLOW_STOP_DRIFT.load(Ordering::Relaxed)
-        && Instance::<ExportedModel>::decode_state(blob)
-            .err()
-            .is_some_and(|e| e.contains(STOP_DRIFT_MESSAGE))
-}
-
-/// The serialization of a live state, through the C ABI (for the known-bug filters).
-fn state_bytes(c: Component, state: FmuState) -> Vec<u8> {
-    let mut size = 0usize;
-    // SAFETY: a live component and state; the buffer holds `size` bytes.
-    unsafe {
-        if fmi!("fmi2SerializedFMUstateSize", ffi::fmi2SerializedFMUstateSize(c, state, &mut size)) != OK {
-            return Vec::new();
-        }
-        let mut buf = vec![0u8; size];
-        if fmi!("fmi2SerializeFMUstate", ffi::fmi2SerializeFMUstate(c, state, buf.as_mut_ptr() as *mut c_char, size)) != OK {
-            return Vec::new();
-        }
-        buf
     }
 }
 
@@ -930,11 +845,6 @@ fn do_step(g: &mut Gen, w: &mut World, tgt: &Target) -> c_int {
         _ => tracked,
     };
     let no_set_prior = g.u8() as c_int % 3;
-    let h = if AVOID_T_END_OVERFLOW.load(Ordering::Relaxed) && !(t + h).is_finite() && h.is_finite() {
-        0.1
-    } else {
-        h
-    };
     trace!("fmi2DoStep({tgt:?}, t {t:e}, h {h:e}) [tracked t {tracked:e}]");
     let s = st(
         "fmi2DoStep",
@@ -1095,7 +1005,7 @@ fn set_state(g: &mut Gen, w: &mut World, tgt: &Target) {
         fmi!("fmi2SetFMUstate", ffi::fmi2SetFMUstate(c, s_ptr)),
     );
     if let Some(i) = tgt.live(w) {
-        if live_state && !(s != OK && known_stop_drift(&state_bytes(c, s_ptr))) {
+        if live_state {
             assert_eq!(s, OK, "fmi2SetFMUstate refused a state this FMU made");
         } else {
             assert_ne!(s, OK, "fmi2SetFMUstate accepted NULL or a foreign state");
@@ -1223,25 +1133,6 @@ fn fix_checksum(buf: &mut [u8]) {
     }
 }
 
-/// Byte ranges of the instance time and of every copy of it (the model time) in a serialized
-/// state, plus the header lengths; used only for FMI_FUZZ_KNOWN_BUGS=state_time_gap. Only the
-/// position of the instance time (27 bytes into the payload) is assumed: the model's part of
-/// the layout may change.
-fn time_fields(b: &[u8]) -> Vec<(usize, usize)> {
-    let Some(token_len) = b.get(12..16).map(|s| u32::from_le_bytes(s.try_into().unwrap()) as usize) else {
-        return Vec::new();
-    };
-    let p = 16 + token_len + 8;
-    let mut out = vec![(12, 16), (16 + token_len, p)];
-    let Some(time) = b.get(p + 27..p + 35) else { return out };
-    for o in p..b.len().saturating_sub(8) {
-        if &b[o..o + 8] == time {
-            out.push((o, o + 8));
-        }
-    }
-    out
-}
-
 fn deserialize(g: &mut Gen, w: &mut World, tgt: &Target) {
     let c = tgt.ptr(w);
     let k = g.below(N_BLOBS);
@@ -1250,16 +1141,6 @@ fn deserialize(g: &mut Gen, w: &mut World, tgt: &Target) {
         _ => (g.bytes(512), false),
     };
     let mut pristine = from_fmu;
-    let protected = if AVOID_STATE_TIME_GAP.load(Ordering::Relaxed) {
-        time_fields(&bytes)
-    } else {
-        Vec::new()
-    };
-    // A checksum-fixed write that would touch a protected field is skipped.
-    let touches = |at: usize, n: usize, len: usize| {
-        let at = if len == 0 { 0 } else { at % len };
-        protected.iter().any(|&(a, b)| at < b && a < at + n)
-    };
     trace!("deserialize from {} blob {k} of {} bytes", if from_fmu { "serialized" } else { "input" }, bytes.len());
     // Up to three mutations; several keep the envelope valid by fixing the checksum.
     for _ in 0..g.below(4) {
@@ -1292,28 +1173,22 @@ fn deserialize(g: &mut Gen, w: &mut World, tgt: &Target) {
                 let at = g.u16() as usize;
                 let v = g.any_f64();
                 trace!("  f64 {v:e} at {}", at % bytes.len().max(1));
-                if !touches(at, 8, bytes.len()) {
-                    put(&mut bytes, at, &v.to_le_bytes());
-                    fix_checksum(&mut bytes);
-                }
+                put(&mut bytes, at, &v.to_le_bytes());
+                fix_checksum(&mut bytes);
             }
             6 | 7 => {
                 // A byte (a flag, a phase, a mode, a length), then a valid checksum.
                 let at = g.u16() as usize;
                 let b = g.u8();
                 trace!("  byte {b} at {}", at % bytes.len().max(1));
-                if !touches(at, 1, bytes.len()) {
-                    put(&mut bytes, at, &[b]);
-                    fix_checksum(&mut bytes);
-                }
+                put(&mut bytes, at, &[b]);
+                fix_checksum(&mut bytes);
             }
             8 => {
                 let at = g.u16() as usize;
                 let v = g.u32();
-                if !touches(at, 4, bytes.len()) {
-                    put(&mut bytes, at, &v.to_le_bytes());
-                    fix_checksum(&mut bytes);
-                }
+                put(&mut bytes, at, &v.to_le_bytes());
+                fix_checksum(&mut bytes);
             }
             _ => {
                 bytes.reverse();
@@ -1343,7 +1218,6 @@ fn deserialize(g: &mut Gen, w: &mut World, tgt: &Target) {
         && !null_bytes
         && !null_out
         && size == bytes.len()
-        && !(s != OK && known_stop_drift(&bytes))
     {
         assert_eq!(
             s, OK,
