@@ -10,3 +10,4 @@ pub mod pump;
 pub mod relief_valve;
 pub mod spool_dynamics;
 pub mod spool_valve;
+pub mod valves;

@@ -1,0 +1,101 @@
+//! The valve family (issue 3): from the ideal servovalve the model uses today to physical
+//! valves with their own dynamics, all behind one shape so the servo model can swap them.
+//!
+//! - [`datasheet`]: rated flow, rated drop, bandwidth and null leakage of a servovalve
+//!   datasheet ↔ the geometry of [`SpoolValve`] and [`SpoolDynamics`](super::spool_dynamics).
+//! - [`proportional`]: a proportional valve's deadband (seed 000 §2.3, 10–15 % of the command)
+//!   as a spool overlap, with an optional inverse-deadband compensation of the command.
+//! - [`solenoid_valve`]: the physical single-stage valve of seed 000 §2.2–2.3: coil RL circuit,
+//!   one or two solenoids, centring springs, steady and transient flow forces, spool stops.
+//! - [`ehsv`]: the two-stage two-spool flapper-nozzle servovalve of seed 001.
+//!
+//! # The interface for integration: [`ValveModel`]
+//!
+//! A valve with dynamics owns `M` states (its slice of the servo model's state vector) and one
+//! discrete mode (which stop its spool rests on). Given the normalised command u ∈ [−1, 1]
+//! (each model scales it to its own physical input: coil voltage, torque-motor current) and
+//! the four port pressures [`Ports`], it gives
+//! - (a) `M` and its states' magnitudes ([`ValveModel::scale`]) and rest state
+//!   ([`ValveModel::rest`]);
+//! - (b) the derivatives of its own states ([`ValveModel::rhs`]);
+//! - (c) the flows into A and B and out of P ([`ValveModel::flows`]), from which the servo
+//!   model's chambers integrate as today;
+//! - (d) its event functions and switching rules at the spool stops ([`ValveModel::events`],
+//!   [`ValveModel::settle`]) with the sign convention of
+//!   [`HybridSystem`](crate::solver::HybridSystem), and which states must stay inside their
+//!   physical range ([`ValveModel::admissible`]).
+//!
+//! The servo model then places the `M` states after its own, forwards rhs/events/settle, and
+//! takes q_A, q_B, q_P from `flows` instead of `SpoolValve::flows`.
+
+pub mod datasheet;
+
+pub mod proportional;
+pub mod solenoid_valve;
+
+pub use super::spool_valve::PortFlows;
+use super::spool_valve::SpoolValve;
+
+/// Pressures at the valve's four ports [Pa].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ports {
+    /// Supply P [Pa].
+    pub p_s: f64,
+    /// Tank T [Pa].
+    pub p_t: f64,
+    /// Work port A [Pa].
+    pub p_a: f64,
+    /// Work port B [Pa].
+    pub p_b: f64,
+}
+
+/// A valve with `M` states of its own and a stop mode (see the module doc).
+pub trait ValveModel<const M: usize> {
+    /// The spool-stop mode(s).
+    type Mode: Copy + PartialEq + std::fmt::Debug;
+    fn mode(&self) -> Self::Mode;
+    /// The state at rest with zero command.
+    fn rest(&self, ports: &Ports) -> [f64; M];
+    /// Magnitude of each state, for absolute tolerances.
+    fn scale(&self) -> [f64; M];
+    /// dx/dt of the valve's own states for command `u` [1] in the current mode.
+    fn rhs(&self, u: f64, ports: &Ports, x: &[f64; M], dx: &mut [f64; M]);
+    /// Flows into A and B and out of P [m³/s].
+    fn flows(&self, x: &[f64; M], ports: &Ports) -> PortFlows;
+    /// Event functions of the current mode (≤ 0 while it holds).
+    fn events(&self, u: f64, ports: &Ports, x: &[f64; M], g: &mut dyn FnMut(f64));
+    /// Applies the switching rules (projecting the state onto a stop); true if the mode changed.
+    fn settle(&mut self, u: f64, ports: &Ports, x: &mut [f64; M]) -> bool;
+    /// False for states the physics excludes (e.g. a non-positive pilot pressure).
+    fn admissible(&self, x: &[f64; M]) -> bool {
+        x.iter().all(|v| v.is_finite())
+    }
+}
+
+/// The four-edge main stage of a valve, as the servo model's [`SpoolValve`] has it: a spool
+/// model hands its position to `flows` (so the laps, leakage and laminar transition are the
+/// same in every member of the family).
+pub fn main_stage_flows(stage: &SpoolValve, x_v: f64, ports: &Ports) -> PortFlows {
+    stage.flows(x_v, ports.p_s, ports.p_t, ports.p_a, ports.p_b)
+}
+
+/// Root of an increasing function `f` on [lo, hi] by bisection (the geometric inversions of
+/// this module are monotone but not smooth enough everywhere for Newton); None if f(lo) and
+/// f(hi) do not bracket zero.
+pub fn bisect(mut lo: f64, mut hi: f64, f: impl Fn(f64) -> f64) -> Option<f64> {
+    if f(lo) > 0.0 || f(hi) < 0.0 {
+        return None;
+    }
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if f(mid) > 0.0 {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    Some(0.5 * (lo + hi))
+}

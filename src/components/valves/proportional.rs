@@ -1,0 +1,156 @@
+//! Spool valves with a position-controlled spool: the ideal servovalve (the servo model's
+//! valve today) and the proportional valve with its deadband.
+//!
+//! Seed 000 §2.3: "in a proportional valve the deadband is about 10 to 15 % of the maximum
+//! possible actuation command", and both classes close an LVDT loop on the spool, so the
+//! spool follows the command and the deadband is the overlap of the four metering edges
+//! (pitfall 37 of seed-models.md: on the command → spool → edge path, not on the flow). A
+//! servovalve has a negligible deadband: `deadband = 0` is the critical-centre valve.
+//!
+//! Seed 000 proposes no compensation; amplifier cards of proportional valves offer a
+//! "deadband jump" (the command is shifted past the overlap): with `compensation` the spool
+//! reference is sign(u)·(d + (1 − d)|u|)·x_max, made continuous through a small linear band
+//! |u| < u_ε around zero so a closed loop does not chatter on the jump.
+
+use super::{main_stage_flows, Ports, ValveModel};
+use crate::components::spool_dynamics::{SpoolDynamics, SpoolMode};
+use crate::components::spool_valve::{PortFlows, SpoolValve};
+
+/// A four-edge main stage behind a second-order position-controlled spool.
+#[derive(Clone, Copy, Debug)]
+pub struct ProportionalValve {
+    /// Edge geometry; its four overlaps are set from `deadband` by [`Self::new`].
+    pub stage: SpoolValve,
+    pub spool: SpoolDynamics,
+    /// Deadband as a fraction of the full command [1] (seed 000: 0.10–0.15; 0 = servovalve).
+    pub deadband: f64,
+    /// Half-width u_ε of the continuous band of the deadband jump [1]; None = no compensation.
+    pub compensation: Option<f64>,
+    pub mode: SpoolMode,
+}
+
+impl ProportionalValve {
+    /// The valve with all four edges overlapped by deadband·x_max.
+    pub fn new(
+        stage: SpoolValve,
+        spool: SpoolDynamics,
+        deadband: f64,
+        compensation: Option<f64>,
+    ) -> Self {
+        let o = deadband * spool.x_max;
+        ProportionalValve {
+            stage: SpoolValve {
+                overlap_pa: o,
+                overlap_at: o,
+                overlap_pb: o,
+                overlap_bt: o,
+                ..stage
+            },
+            spool,
+            deadband,
+            compensation,
+            mode: SpoolMode::Free,
+        }
+    }
+
+    /// Spool reference [m] for the command `u` [1], after the optional deadband jump.
+    pub fn reference(&self, u: f64) -> f64 {
+        let u = u.clamp(-1.0, 1.0);
+        let shaped = match self.compensation {
+            None => u,
+            Some(eps) => {
+                let jump = |a: f64| self.deadband + (1.0 - self.deadband) * a;
+                if u.abs() >= eps {
+                    jump(u.abs()).copysign(u)
+                } else {
+                    // The line through 0 that meets the jump at ±u_ε.
+                    u * jump(eps) / eps
+                }
+            }
+        };
+        self.spool.reference(shaped)
+    }
+}
+
+/// States: spool position x_v [m], spool velocity [m/s].
+impl ValveModel<2> for ProportionalValve {
+    type Mode = SpoolMode;
+    fn mode(&self) -> SpoolMode {
+        self.mode
+    }
+    fn rest(&self, _: &Ports) -> [f64; 2] {
+        [0.0; 2]
+    }
+    fn scale(&self) -> [f64; 2] {
+        [self.spool.x_max, self.spool.x_max * self.spool.omega]
+    }
+    fn rhs(&self, u: f64, _: &Ports, x: &[f64; 2], dx: &mut [f64; 2]) {
+        *dx = match self.mode {
+            SpoolMode::Free => [
+                x[1],
+                self.spool.acceleration(self.reference(u), x[0], x[1]),
+            ],
+            SpoolMode::AtMax | SpoolMode::AtMin => [0.0; 2],
+        };
+    }
+    fn flows(&self, x: &[f64; 2], ports: &Ports) -> PortFlows {
+        main_stage_flows(&self.stage, x[0], ports)
+    }
+    fn events(&self, u: f64, _: &Ports, x: &[f64; 2], g: &mut dyn FnMut(f64)) {
+        self.spool.events(self.mode, x[0], self.reference(u), &mut |v| g(v));
+    }
+    fn settle(&mut self, u: f64, _: &Ports, x: &mut [f64; 2]) -> bool {
+        let before = self.mode;
+        let [mut xv, mut vv] = *x;
+        self.mode = self.spool.settle(self.mode, &mut xv, &mut vv, self.reference(u));
+        *x = [xv, vv];
+        self.mode != before
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::components::orifice::Orifice;
+
+    fn valve(deadband: f64, compensation: Option<f64>) -> ProportionalValve {
+        let stage = SpoolValve {
+            w_a: 0.012,
+            w_b: 0.012,
+            overlap_pa: 0.0,
+            overlap_at: 0.0,
+            overlap_pb: 0.0,
+            overlap_bt: 0.0,
+            c_r: 0.0,
+            orifice: Orifice {
+                cd: 0.61,
+                lambda_crit: 100.0,
+                rho: 870.0,
+                nu: 4.6e-5,
+            },
+        };
+        let spool = SpoolDynamics {
+            omega: 500.0,
+            zeta: 0.7,
+            x_max: 1e-3,
+        };
+        ProportionalValve::new(stage, spool, deadband, compensation)
+    }
+
+    #[test]
+    fn deadband_jump_is_continuous_and_skips_the_overlap() {
+        let v = valve(0.12, Some(0.01));
+        let (o, x_max) = (0.12e-3, 1e-3);
+        // Beyond u_ε the opening past the overlap is (1 − d)|u|·x_max.
+        for u in [0.01, 0.3, 0.8, 1.0] {
+            let open = v.reference(u) - o;
+            assert!((open - 0.88 * u * x_max).abs() < 1e-15, "u {u}: {open}");
+            assert_eq!(v.reference(-u), -v.reference(u));
+        }
+        // Continuous at ±u_ε, zero at zero.
+        assert!((v.reference(0.01 - 1e-12) - v.reference(0.01)).abs() < 1e-12);
+        assert_eq!(v.reference(0.0), 0.0);
+        // Without compensation the spool follows the command.
+        assert_eq!(valve(0.12, None).reference(0.5), 0.5e-3);
+    }
+}

@@ -1,0 +1,370 @@
+//! The physical single-stage (direct-operated) valve of seed 000 §2.2–2.3: two coils driven by
+//! voltages through their RL circuits (2.13a), the solenoid forces on the armature (2.10–2.12),
+//! centring springs, the steady flow force with its jet angle (2.4) and the transient flow
+//! force of the damping lengths (2.6–2.7), the spool mass and viscous damping, and inelastic
+//! stops at ±x_max.
+//!
+//! Conventions: +x pulls the armature towards solenoid 1 (gap g0 − x) and opens P→A and B→T
+//! (seed 000 Fig. 2.5a: s1 extends); solenoid 2 pulls towards −x (gap g0 + x). Forces are
+//! positive along +x. The coil inductance is constant, as (2.13a) has it (the air-gap value
+//! N²μ0A/g0 is the natural choice).
+//!
+//! States: coil currents i1, i2 [A], spool position x [m], velocity v [m/s].
+//!
+//! Default parameters (plausible for a small direct-operated 4/3 valve, chosen here, not from
+//! a datasheet): 1500 turns on a Ø 14 mm pole (1.5 cm²), 3 mm gaps, so k_sol = 2.1·10⁻⁴ N·m²/A²
+//! and L ≈ 0.14 H; a 24 Ω coil on a 24 V amplifier; 50 g spool and armature; 20 kN/m springs;
+//! 4 mm port widths (35 bar/land gives a flow-force stiffness of 12 kN/m); the jet angle 69°
+//! that seed-models.md §2 C13 calls usual; damping lengths of opposite sign and equal size, so
+//! (2.7c) holds and the transient flow force cancels at equal drops.
+
+use super::{bisect, main_stage_flows, Ports, ValveModel};
+use crate::components::orifice::Orifice;
+use crate::components::spool_dynamics::SpoolMode;
+use crate::components::spool_valve::{PortFlows, SpoolValve};
+
+/// Permeability of air μ_a ≈ μ0 [H/m].
+pub const MU_0: f64 = 4e-7 * std::f64::consts::PI;
+
+/// One solenoid of the pair (both are alike) and its coil.
+#[derive(Clone, Copy, Debug)]
+pub struct Solenoid {
+    /// Coil turns N [1].
+    pub turns: f64,
+    /// Air-gap area A_a [m²].
+    pub area: f64,
+    /// Gap at the centred armature g0 [m].
+    pub g0: f64,
+    /// Coil resistance R [Ω].
+    pub r_coil: f64,
+    /// Coil inductance L [H].
+    pub l_coil: f64,
+}
+
+impl Solenoid {
+    /// k_sol = N² μ_a A_a / 2 [N·m²/A²] (2.12d).
+    pub fn k_sol(&self) -> f64 {
+        self.turns * self.turns * MU_0 * self.area / 2.0
+    }
+    /// Pull across a gap `gap` [m] at current `i` [A]: F = M_a² μ_a A_a/(2 g²) = k_sol i²/g²
+    /// [N] (2.10, iron reluctance neglected).
+    pub fn force(&self, i: f64, gap: f64) -> f64 {
+        self.k_sol() * i * i / (gap * gap)
+    }
+    /// Force constant k_f = 2N² I μ_a A_a / g0² [N/A] of the pair at bias current `i_bias` (2.11).
+    pub fn k_f(&self, i_bias: f64) -> f64 {
+        4.0 * self.k_sol() * i_bias / (self.g0 * self.g0)
+    }
+    /// Magnetic elastance k_m = k_f I / g0 [N/m], a negative spring (2.11; the seed's
+    /// "k_s I/g0" is a typo, pitfall 20).
+    pub fn k_m(&self, i_bias: f64) -> f64 {
+        self.k_f(i_bias) * i_bias / self.g0
+    }
+    /// di/dt [A/s] of L di/dt + R i = V (2.13a).
+    pub fn current_rate(&self, v: f64, i: f64) -> f64 {
+        (v - self.r_coil * i) / self.l_coil
+    }
+    /// Largest current [A] at which one solenoid alone, against a spring `k_s` [N/m] and no
+    /// other force, has a steady position: i_c² = 4 k_s g0³ / (27 k_sol), reached at x = g0/3
+    /// (from 2.12e; beyond it the armature snaps shut, C17).
+    pub fn pull_in_current(&self, k_s: f64) -> f64 {
+        (4.0 * k_s * self.g0.powi(3) / (27.0 * self.k_sol())).sqrt()
+    }
+}
+
+/// How the amplifier drives the two coils from the command u ∈ [−1, 1].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Drive {
+    /// Both coils biased (Fig. 2.6a): V1,2 = V_bias ± u·V_max, currents I ± i (2.11).
+    BiSolenoid {
+        /// [V]
+        v_bias: f64,
+    },
+    /// One solenoid at a time (seed 000 end of §2.3, no bias heating): V1 = max(u, 0)·V_max,
+    /// V2 = max(−u, 0)·V_max.
+    SingleActive,
+}
+
+/// Flow-force constants (2.4, 2.6).
+#[derive(Clone, Copy, Debug)]
+pub struct FlowForce {
+    /// Velocity coefficient C_vp of the jet (seed 000: 0.98 for rectangular ports) [1].
+    pub c_vel: f64,
+    /// Jet angle α to the spool axis [rad].
+    pub jet_angle: f64,
+    /// Damping lengths of P→A, A→T, P→B, B→T [m], signed: positive stabilises (fluid in the
+    /// valve chamber accelerated against the spool motion). Seed 000 (2.7b): P→A negative
+    /// (−x_pa), B→T positive (+x_bt); A→T and P→B likewise (2.7c).
+    pub l_pa: f64,
+    pub l_at: f64,
+    pub l_pb: f64,
+    pub l_bt: f64,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct SolenoidValve {
+    pub stage: SpoolValve,
+    pub solenoid: Solenoid,
+    pub drive: Drive,
+    /// Amplifier voltage at full command [V].
+    pub v_max: f64,
+    /// Spool and armature mass m_a [kg].
+    pub mass: f64,
+    /// Both centring springs together k_s [N/m].
+    pub k_s: f64,
+    /// Viscous damping [N·s/m].
+    pub b: f64,
+    /// Stop [m]; below g0 so a gap never closes.
+    pub x_max: f64,
+    pub flow_force: FlowForce,
+    pub mode: SpoolMode,
+}
+
+/// One metering edge at a state: width [m], opening past its lap [m], drop [Pa], the sign of
+/// x that opens it, its damping length [m].
+struct Edge {
+    w: f64,
+    opening: f64,
+    dp: f64,
+    dir: f64,
+    l_damp: f64,
+}
+
+impl Default for SolenoidValve {
+    fn default() -> Self {
+        SolenoidValve {
+            stage: SpoolValve {
+                w_a: 4e-3,
+                w_b: 4e-3,
+                overlap_pa: 0.0,
+                overlap_at: 0.0,
+                overlap_pb: 0.0,
+                overlap_bt: 0.0,
+                c_r: 3e-6,
+                orifice: Orifice {
+                    cd: 0.60,
+                    lambda_crit: 100.0,
+                    rho: 870.0,
+                    nu: 4.6e-5,
+                },
+            },
+            solenoid: Solenoid {
+                turns: 1500.0,
+                area: 1.5e-4,
+                g0: 3e-3,
+                r_coil: 24.0,
+                l_coil: 0.14,
+            },
+            drive: Drive::BiSolenoid { v_bias: 12.0 },
+            v_max: 12.0,
+            mass: 0.05,
+            k_s: 20e3,
+            b: 40.0,
+            x_max: 1e-3,
+            flow_force: FlowForce {
+                c_vel: 0.98,
+                jet_angle: 69f64.to_radians(),
+                l_pa: -0.01,
+                l_at: -0.01,
+                l_pb: 0.01,
+                l_bt: 0.01,
+            },
+            mode: SpoolMode::Free,
+        }
+    }
+}
+
+impl SolenoidValve {
+    /// Coil voltages V1, V2 [V] for the command u.
+    pub fn voltages(&self, u: f64) -> (f64, f64) {
+        let u = u.clamp(-1.0, 1.0);
+        match self.drive {
+            Drive::BiSolenoid { v_bias } => (v_bias + u * self.v_max, v_bias - u * self.v_max),
+            Drive::SingleActive => (u.max(0.0) * self.v_max, (-u).max(0.0) * self.v_max),
+        }
+    }
+
+    /// Steady coil currents [A] for the command u (di/dt = 0 in 2.13a).
+    pub fn steady_currents(&self, u: f64) -> (f64, f64) {
+        let (v1, v2) = self.voltages(u);
+        (v1 / self.solenoid.r_coil, v2 / self.solenoid.r_coil)
+    }
+
+    /// Net solenoid force [N]: solenoid 1 across g0 − x minus solenoid 2 across g0 + x (2.11).
+    pub fn magnetic_force(&self, i1: f64, i2: f64, x: f64) -> f64 {
+        let s = &self.solenoid;
+        s.force(i1, s.g0 - x) - s.force(i2, s.g0 + x)
+    }
+
+    fn edges(&self, x: f64, p: &Ports) -> [Edge; 4] {
+        let (v, f) = (&self.stage, &self.flow_force);
+        let e = |w, opening, dp, dir, l_damp| Edge {
+            w,
+            opening,
+            dp,
+            dir,
+            l_damp,
+        };
+        [
+            e(v.w_a, x - v.overlap_pa, p.p_s - p.p_a, 1.0, f.l_pa),
+            e(v.w_a, -x - v.overlap_at, p.p_a - p.p_t, -1.0, f.l_at),
+            e(v.w_b, -x - v.overlap_pb, p.p_s - p.p_b, -1.0, f.l_pb),
+            e(v.w_b, x - v.overlap_bt, p.p_b - p.p_t, 1.0, f.l_bt),
+        ]
+    }
+
+    /// Steady flow force [N] along +x: each edge's jet momentum ρ|Q| V_j cos α with
+    /// V_j = C_vp √(2|Δp|/ρ) pushes towards closing that edge (2.4a); in the turbulent limit
+    /// 2 C_dp C_vp A Δp cos α with A = w √(s² + c_r²).
+    pub fn steady_flow_force(&self, x: f64, p: &Ports) -> f64 {
+        let (o, f) = (&self.stage.orifice, &self.flow_force);
+        self.edges(x, p)
+            .iter()
+            .map(|e| {
+                let (area, d_h) = self.stage.edge(e.w, e.opening);
+                let q = o.flow(area, d_h, e.dp).abs();
+                let v_jet = f.c_vel * (2.0 * e.dp.abs() / o.rho).sqrt();
+                -e.dir * o.rho * q * v_jet * f.jet_angle.cos()
+            })
+            .sum()
+    }
+
+    /// Transient flow-force damping coefficient C_tf [N·s/m], the force being −C_tf·ẋ: ρL dQ/dt
+    /// of each edge with dQ/dt = C_dp (dA/dx) √(2Δp/ρ) ẋ (2.6, 2.7a–b), dA/dx = w s/√(s² + c_r²)
+    /// of the area law (2.2a) so a closed edge adds nothing.
+    pub fn transient_damping(&self, x: f64, p: &Ports) -> f64 {
+        let (o, c_r) = (&self.stage.orifice, self.stage.c_r);
+        self.edges(x, p)
+            .iter()
+            .filter(|e| e.opening > 0.0)
+            .map(|e| {
+                let da_dx = e.w * e.opening / (e.opening.hypot(c_r));
+                o.cd * e.l_damp * da_dx * (2.0 * o.rho * e.dp.abs()).sqrt()
+            })
+            .sum()
+    }
+
+    /// Net force on the spool [N] at currents i1, i2, position x, velocity v (2.12a with the
+    /// flow forces as F_e).
+    pub fn net_force(&self, i1: f64, i2: f64, x: f64, v: f64, p: &Ports) -> f64 {
+        let damping = self.b + self.transient_damping(x, p);
+        self.magnetic_force(i1, i2, x) - self.k_s * x - damping * v + self.steady_flow_force(x, p)
+    }
+
+    /// Steady spool position [m] for the command u once the coil and spool transients have
+    /// died out: the root of the static force balance in [−x_max, x_max] reached from the
+    /// centre (the stable branch), or the stop if the force still pushes there.
+    pub fn static_position(&self, u: f64, p: &Ports) -> f64 {
+        let (i1, i2) = self.steady_currents(u);
+        let f = |x: f64| self.net_force(i1, i2, x, 0.0, p);
+        let f0 = f(0.0);
+        if f0 == 0.0 {
+            return 0.0;
+        }
+        let end = self.x_max.copysign(f0);
+        if f(end) * f0 > 0.0 {
+            return end;
+        }
+        // −f·sign(f0) rises from the centre to the end: the bisection's orientation.
+        let g = |s: f64| -f(s * end) * f0.signum();
+        bisect(0.0, 1.0, g).map_or(end, |s| s * end)
+    }
+
+    /// Linearised flow gain C_v [m³/(s·V·√Pa)] of (2.13b) for the biased pair at equal land
+    /// drops `dp_land`: C_v = √(2/ρ) C_dp w_A k_f / [R (k_s + K_sf − k_m)] with
+    /// K_sf = 2 C_dp C_vp (w_A + w_B) Δp cos α (2.4c over the two metering edges); Q_A =
+    /// C_v (u V_max) √Δp.
+    pub fn linear_flow_gain(&self, dp_land: f64) -> Option<f64> {
+        let Drive::BiSolenoid { v_bias } = self.drive else {
+            return None;
+        };
+        let s = &self.solenoid;
+        let i_bias = v_bias / s.r_coil;
+        let (o, f) = (&self.stage.orifice, &self.flow_force);
+        let k_sf = 2.0
+            * o.cd
+            * f.c_vel
+            * (self.stage.w_a + self.stage.w_b)
+            * dp_land
+            * f.jet_angle.cos();
+        let stiffness = self.k_s + k_sf - s.k_m(i_bias);
+        Some((2.0 / o.rho).sqrt() * o.cd * self.stage.w_a * s.k_f(i_bias) / (s.r_coil * stiffness))
+    }
+}
+
+impl ValveModel<4> for SolenoidValve {
+    type Mode = SpoolMode;
+    fn mode(&self) -> SpoolMode {
+        self.mode
+    }
+    fn rest(&self, p: &Ports) -> [f64; 4] {
+        let (i1, i2) = self.steady_currents(0.0);
+        [i1, i2, self.static_position(0.0, p), 0.0]
+    }
+    fn scale(&self) -> [f64; 4] {
+        let i = self.v_max / self.solenoid.r_coil;
+        let omega = (self.k_s / self.mass).sqrt();
+        [i, i, self.x_max, self.x_max * omega]
+    }
+    fn rhs(&self, u: f64, p: &Ports, x: &[f64; 4], dx: &mut [f64; 4]) {
+        let (v1, v2) = self.voltages(u);
+        dx[0] = self.solenoid.current_rate(v1, x[0]);
+        dx[1] = self.solenoid.current_rate(v2, x[1]);
+        (dx[2], dx[3]) = match self.mode {
+            SpoolMode::Free => (x[3], self.net_force(x[0], x[1], x[2], x[3], p) / self.mass),
+            SpoolMode::AtMax | SpoolMode::AtMin => (0.0, 0.0),
+        };
+    }
+    fn flows(&self, x: &[f64; 4], p: &Ports) -> PortFlows {
+        main_stage_flows(&self.stage, x[2], p)
+    }
+    fn events(&self, _: f64, p: &Ports, x: &[f64; 4], g: &mut dyn FnMut(f64)) {
+        match self.mode {
+            SpoolMode::Free => {
+                g(x[2] - self.x_max);
+                g(-self.x_max - x[2]);
+            }
+            // Held while the force at rest presses the spool into the stop.
+            SpoolMode::AtMax => g(-self.net_force(x[0], x[1], self.x_max, 0.0, p)),
+            SpoolMode::AtMin => g(self.net_force(x[0], x[1], -self.x_max, 0.0, p)),
+        }
+    }
+    fn settle(&mut self, _: f64, p: &Ports, x: &mut [f64; 4]) -> bool {
+        let before = self.mode;
+        for _ in 0..3 {
+            let f = |x_s: f64| self.net_force(x[0], x[1], x_s, 0.0, p);
+            let next = match self.mode {
+                SpoolMode::Free if x[2] >= self.x_max => SpoolMode::AtMax,
+                SpoolMode::Free if x[2] <= -self.x_max => SpoolMode::AtMin,
+                SpoolMode::AtMax if f(self.x_max) < 0.0 => SpoolMode::Free,
+                SpoolMode::AtMin if f(-self.x_max) > 0.0 => SpoolMode::Free,
+                _ => break,
+            };
+            match next {
+                SpoolMode::AtMax => (x[2], x[3]) = (self.x_max, 0.0),
+                SpoolMode::AtMin => (x[2], x[3]) = (-self.x_max, 0.0),
+                SpoolMode::Free => {}
+            }
+            self.mode = next;
+        }
+        self.mode != before
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn c15_force_law_scales_with_current_squared_and_inverse_gap_squared() {
+        let s = SolenoidValve::default().solenoid;
+        let k = s.turns * s.turns * MU_0 * s.area / 2.0;
+        assert!((s.k_sol() / k - 1.0).abs() < 1e-15);
+        let f = s.force(0.3, 2e-3);
+        // M_a = N i across the gap: F = M_a² μ A /(2 g²) (2.10).
+        let m_a = s.turns * 0.3;
+        assert!((f / (m_a * m_a * MU_0 * s.area / (2.0 * 4e-6)) - 1.0).abs() < 1e-12);
+        assert!((s.force(0.6, 2e-3) / f - 4.0).abs() < 1e-12);
+        assert!((s.force(0.3, 1e-3) / f - 4.0).abs() < 1e-12);
+    }
+}
