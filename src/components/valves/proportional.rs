@@ -86,10 +86,7 @@ impl ValveModel<2> for ProportionalValve {
     }
     fn rhs(&self, u: f64, _: &Ports, x: &[f64; 2], dx: &mut [f64; 2]) {
         *dx = match self.mode {
-            SpoolMode::Free => [
-                x[1],
-                self.spool.acceleration(self.reference(u), x[0], x[1]),
-            ],
+            SpoolMode::Free => [x[1], self.spool.acceleration(self.reference(u), x[0], x[1])],
             SpoolMode::AtMax | SpoolMode::AtMin => [0.0; 2],
         };
     }
@@ -97,12 +94,15 @@ impl ValveModel<2> for ProportionalValve {
         main_stage_flows(&self.stage, x[0], ports)
     }
     fn events(&self, u: f64, _: &Ports, x: &[f64; 2], g: &mut dyn FnMut(f64)) {
-        self.spool.events(self.mode, x[0], self.reference(u), &mut |v| g(v));
+        self.spool
+            .events(self.mode, x[0], self.reference(u), &mut |v| g(v));
     }
     fn settle(&mut self, u: f64, _: &Ports, x: &mut [f64; 2]) -> bool {
         let before = self.mode;
         let [mut xv, mut vv] = *x;
-        self.mode = self.spool.settle(self.mode, &mut xv, &mut vv, self.reference(u));
+        self.mode = self
+            .spool
+            .settle(self.mode, &mut xv, &mut vv, self.reference(u));
         *x = [xv, vv];
         self.mode != before
     }

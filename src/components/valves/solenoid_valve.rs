@@ -252,8 +252,9 @@ impl SolenoidValve {
     }
 
     /// Steady spool position [m] for the command u once the coil and spool transients have
-    /// died out: the root of the static force balance in [−x_max, x_max] reached from the
-    /// centre (the stable branch), or the stop if the force still pushes there.
+    /// died out: the first root of the static force balance met going out from the centre
+    /// (the stable branch; a single solenoid has a second, unstable one, 2.12e), or the stop
+    /// if the force pushes all the way there.
     pub fn static_position(&self, u: f64, p: &Ports) -> f64 {
         let (i1, i2) = self.steady_currents(u);
         let f = |x: f64| self.net_force(i1, i2, x, 0.0, p);
@@ -262,12 +263,14 @@ impl SolenoidValve {
             return 0.0;
         }
         let end = self.x_max.copysign(f0);
-        if f(end) * f0 > 0.0 {
-            return end;
-        }
-        // −f·sign(f0) rises from the centre to the end: the bisection's orientation.
+        // −f·sign(f0) starts negative at the centre: scan for its first sign change.
         let g = |s: f64| -f(s * end) * f0.signum();
-        bisect(0.0, 1.0, g).map_or(end, |s| s * end)
+        const SCAN: usize = 256;
+        (1..=SCAN)
+            .map(|k| k as f64 / SCAN as f64)
+            .find(|&s| g(s) >= 0.0)
+            .and_then(|s| bisect(s - 1.0 / SCAN as f64, s, g))
+            .map_or(end, |s| s * end)
     }
 
     /// Linearised flow gain C_v [m³/(s·V·√Pa)] of (2.13b) for the biased pair at equal land
@@ -281,12 +284,8 @@ impl SolenoidValve {
         let s = &self.solenoid;
         let i_bias = v_bias / s.r_coil;
         let (o, f) = (&self.stage.orifice, &self.flow_force);
-        let k_sf = 2.0
-            * o.cd
-            * f.c_vel
-            * (self.stage.w_a + self.stage.w_b)
-            * dp_land
-            * f.jet_angle.cos();
+        let k_sf =
+            2.0 * o.cd * f.c_vel * (self.stage.w_a + self.stage.w_b) * dp_land * f.jet_angle.cos();
         let stiffness = self.k_s + k_sf - s.k_m(i_bias);
         Some((2.0 / o.rho).sqrt() * o.cd * self.stage.w_a * s.k_f(i_bias) / (s.r_coil * stiffness))
     }
