@@ -7,6 +7,7 @@ use servo_cylinder::components::orifice::Orifice;
 use servo_cylinder::components::spool_dynamics::{SpoolDynamics, SpoolMode};
 use servo_cylinder::components::spool_valve::SpoolValve;
 use servo_cylinder::components::valves::datasheet::{Datasheet, Design};
+use servo_cylinder::components::valves::ehsv::{Ehsv, OMEGA, P_A, P_B, THETA, V_A, V_B, X_A, X_B};
 use servo_cylinder::components::valves::proportional::ProportionalValve;
 use servo_cylinder::components::valves::solenoid_valve::{Drive, SolenoidValve};
 
@@ -562,4 +563,446 @@ fn c19_static_flow_gain_of_the_solenoid_chain() {
         assert!(gain < last_gain);
         last_gain = gain;
     }
+}
+
+// ---------------------------------------------------------------- 4. two-spool EHSV
+
+const P_S: f64 = 75e5; // seed 001
+
+/// Work ports at P_s/2 (a centred, unloaded symmetric actuator; P_t = 0).
+fn ehsv_ports() -> Ports {
+    Ports {
+        p_s: P_S,
+        p_t: 0.0,
+        p_a: 0.5 * P_S,
+        p_b: 0.5 * P_S,
+    }
+}
+
+/// The default EHSV with constant-coefficient edges and no clearance (the seed's formulas).
+fn turbulent_ehsv() -> Ehsv {
+    let mut v = Ehsv::default();
+    v.pilot.orifice.lambda_crit = 1e-9;
+    v.stage.orifice.lambda_crit = 1e-9;
+    v.stage.c_r = 0.0;
+    v
+}
+
+/// Steady state of the EHSV at command u on `ports` (40 ms: ten spool-loop time constants).
+fn ehsv_steady(valve: Ehsv, ports: Ports, u: f64) -> Run<Ehsv, 8> {
+    let mut run = Run::new(valve, ports, 1e-9);
+    run.advance(u, 0.08);
+    let before = run.x;
+    run.advance(u, 0.1);
+    for i in [THETA, P_A, P_B, X_A, X_B] {
+        let sc = run.bench.valve.scale()[i];
+        assert!(
+            (run.x[i] - before[i]).abs() < 1e-7 * sc.max(run.x[i].abs()),
+            "state {i} not steady"
+        );
+    }
+    run
+}
+
+#[test]
+fn c26_pilot_null_pressure() {
+    let v = turbulent_ehsv();
+    let run = ehsv_steady(v, ehsv_ports(), 0.0);
+    let p0 = v.pilot.null_pressure_formula(P_S);
+    // The default restrictors put the null at P_s/2 (d_o² = 4 d_n x_f0).
+    assert!((p0 - 0.5 * P_S).abs() < 1e-9 * P_S);
+    for i in [P_A, P_B] {
+        assert!((run.x[i] - p0).abs() < 1e-4 * P_S, "{} vs {p0}", run.x[i]);
+    }
+    // Another restrictor: the formula still holds (P_ao = P_s/[1 + (4 d_n x_f0/d_o²)²]).
+    let mut v2 = v;
+    v2.pilot.d_o = 0.35e-3;
+    let run = ehsv_steady(v2, ehsv_ports(), 0.0);
+    let p0 = v2.pilot.null_pressure_formula(P_S);
+    assert!((run.x[P_A] - p0).abs() < 1e-4 * P_S && (run.x[P_B] - p0).abs() < 1e-4 * P_S);
+    assert!(p0 > 0.6 * P_S);
+}
+
+#[test]
+fn c27_sign_chain_from_current_to_load_flows() {
+    for u in [1.0, -1.0] {
+        let run = ehsv_steady(Ehsv::default(), ehsv_ports(), u);
+        let x = run.x;
+        let f = run.flows();
+        // Δi > 0 ⇒ θ > 0 ⇒ P_a > P_b ⇒ x_a, x_b > 0 ⇒ P→A (q_A > 0) and B→T (q_B < 0).
+        for v in [x[THETA], x[P_A] - x[P_B], x[X_A], x[X_B], f.q_a, -f.q_b] {
+            assert!(v * u > 0.0, "u {u}: {x:?} {f:?}");
+        }
+        // P_a − P_b restores the flapper: its torque opposes θ.
+        let t_f = run.bench.valve.nozzle_torque(x[THETA], x[P_A], x[P_B]);
+        assert!(t_f * x[THETA] > 0.0);
+    }
+}
+
+#[test]
+fn c28_spool_equilibrium() {
+    // Flow forces off: x = a_s (P_a − P_b)/(2 k_s) exactly.
+    let mut v = turbulent_ehsv();
+    v.spool.c_vel = 0.0;
+    v.spool.l_s = 0.0;
+    let s = v.spool;
+    let run = ehsv_steady(v, ehsv_ports(), 0.7);
+    let x_eq = s.a_s * (run.x[P_A] - run.x[P_B]) / (2.0 * s.k_s);
+    for i in [X_A, X_B] {
+        assert!(rel(run.x[i], x_eq) < 1e-4, "{} vs {x_eq}", run.x[i]);
+    }
+    // With the steady flow force: K_f = 2 C_q C_v cos θ_f w ΔP of the open edge (P_s − P_L1
+    // for spool A, P_L2 − P_t for spool B: pitfall 27). Unequal port pressures separate the
+    // spools.
+    let v = turbulent_ehsv();
+    let ports = Ports {
+        p_s: P_S,
+        p_t: 0.0,
+        p_a: 0.4 * P_S,
+        p_b: 0.3 * P_S,
+    };
+    let run = ehsv_steady(v, ports, 0.7);
+    let k_f = |dp: f64| 2.0 * 0.61 * 0.98 * 69f64.to_radians().cos() * v.stage.w_a * dp;
+    let dp = run.x[P_A] - run.x[P_B];
+    let x_a = v.spool.a_s * dp / (2.0 * v.spool.k_s + k_f(P_S - ports.p_a));
+    let x_b = v.spool.a_s * dp / (2.0 * v.spool.k_s + k_f(ports.p_b));
+    assert!(rel(run.x[X_A], x_a) < 1e-4, "{} vs {x_a}", run.x[X_A]);
+    assert!(rel(run.x[X_B], x_b) < 1e-4, "{} vs {x_b}", run.x[X_B]);
+    assert!(run.x[X_A] < run.x[X_B]);
+}
+
+#[test]
+fn c29_armature_equilibrium() {
+    let v = Ehsv::default();
+    let run = ehsv_steady(v, ehsv_ports(), 1.0);
+    let (m, pl) = (v.motor, v.pilot);
+    let (theta, pa, pb) = (run.x[THETA], run.x[P_A], run.x[P_B]);
+    let c = 4.0 * std::f64::consts::PI * 0.61f64.powi(2);
+    let x_f = m.r * theta;
+    // K_i Δi = (K_a − K_m) θ + r[(P_a − P_b)(a_n + 4πC_qn²(x_f0² + x_f²)) − 8πC_qn² x_f0 x_f
+    // (P_a + P_b − 2P_c)]: (3.5) with the unexpanded nozzle forces (pitfall 25).
+    let lhs = m.k_i * m.i_rated;
+    let hydraulic = m.r
+        * ((pa - pb) * (pl.a_n() + c * (pl.x_f0.powi(2) + x_f * x_f))
+            - 2.0 * c * pl.x_f0 * x_f * (pa + pb - 2.0 * pl.p_c));
+    let rhs = (m.k_a - m.k_m) * theta + hydraulic;
+    assert!(rel(rhs, lhs) < 1e-4, "{rhs} vs {lhs}");
+    // The printed (3.5) carries (P_a − P_b) in the last term, so it misses the null negative
+    // stiffness 8πC_qn² x_f0 r² (P_a + P_b) θ: 3.7 % of the torque at rated current here.
+    let printed = (m.k_a - m.k_m) * theta
+        + (pa - pb) * m.r * (pl.a_n() + c * pl.x_f0.powi(2) - 2.0 * c * pl.x_f0 * m.r * theta);
+    let miss = rel(printed, lhs);
+    eprintln!("C29: printed (3.5) off by {miss:.3}");
+    assert!(miss > 1e-2);
+    // K_a > K_m: the armature alone is stable.
+    assert!(m.k_a > m.k_m);
+}
+
+/// The EHSV on a double-rod cylinder (area A, chamber volumes V) with a mass-damper-spring
+/// load: states 0–7 the valve's, 8–9 chamber pressures, 10 position, 11 velocity.
+struct EhsvLoad {
+    valve: Ehsv,
+    u: f64,
+    area: f64,
+    volume: f64,
+    beta: f64,
+    mass: f64,
+    damping: f64,
+    k: f64,
+}
+
+impl EhsvLoad {
+    fn ports(&self, x: &[f64; 12]) -> Ports {
+        Ports {
+            p_s: P_S,
+            p_t: 0.0,
+            p_a: x[8],
+            p_b: x[9],
+        }
+    }
+    fn split(x: &[f64; 12]) -> [f64; 8] {
+        std::array::from_fn(|i| x[i])
+    }
+}
+
+impl HybridSystem<12> for EhsvLoad {
+    fn rhs(&self, _: f64, x: &[f64; 12], dx: &mut [f64; 12]) {
+        let ports = self.ports(x);
+        let xv = Self::split(x);
+        let mut dv = [0.0; 8];
+        self.valve.rhs(self.u, &ports, &xv, &mut dv);
+        dx[..8].copy_from_slice(&dv);
+        let f = self.valve.flows(&xv, &ports);
+        // (3.11)–(3.13): the piston displaces A ẏ out of B into A.
+        dx[8] = self.beta / self.volume * (f.q_a - self.area * x[11]);
+        dx[9] = self.beta / self.volume * (f.q_b + self.area * x[11]);
+        dx[10] = x[11];
+        dx[11] = (self.area * (x[8] - x[9]) - self.damping * x[11] - self.k * x[10]) / self.mass;
+    }
+    fn events(&self, _: f64, x: &[f64; 12], g: &mut dyn FnMut(f64)) {
+        self.valve
+            .events(self.u, &self.ports(x), &Self::split(x), g);
+    }
+    type Switch = &'static str;
+    fn settle(&mut self, _: f64, x: &mut [f64; 12]) -> Option<&'static str> {
+        let ports = self.ports(x);
+        let mut xv = Self::split(x);
+        let changed = self.valve.settle(self.u, &ports, &mut xv);
+        x[..8].copy_from_slice(&xv);
+        changed.then_some("stop")
+    }
+    fn admissible(&self, x: &[f64; 12]) -> bool {
+        self.valve.admissible(&Self::split(x))
+    }
+    fn scale(&self) -> [f64; 12] {
+        let s = self.valve.scale();
+        [
+            s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], 1e5, 1e5, 1e-3, 1e-2,
+        ]
+    }
+}
+
+/// Runs the loaded EHSV from rest (ports at P_s/2) with command u, sampling every ms.
+fn ehsv_load_run(load: EhsvLoad, t_end: f64, mut sample: impl FnMut(f64, &[f64; 12])) -> [f64; 12] {
+    let mut sys = load;
+    let rest = sys.valve.rest(&ehsv_ports());
+    let mut x = [0.0; 12];
+    x[..8].copy_from_slice(&rest);
+    (x[8], x[9]) = (0.5 * P_S, 0.5 * P_S);
+    let mut solver = Rosenbrock::new(1e-9);
+    solver.h_max = 1e-4;
+    let mut t = 0.0;
+    let n = (t_end / 1e-3).round() as usize;
+    for k in 1..=n {
+        solver
+            .integrate(&mut sys, &mut t, &mut x, k as f64 * 1e-3, &mut None)
+            .expect("integration");
+        sample(t, &x);
+    }
+    x
+}
+
+fn load(valve: Ehsv, u: f64, mass: f64, damping: f64, k: f64) -> EhsvLoad {
+    EhsvLoad {
+        valve,
+        u,
+        area: 1e-3,
+        volume: 2e-4,
+        beta: 1e9,
+        mass,
+        damping,
+        k,
+    }
+}
+
+#[test]
+fn c30_load_flow() {
+    let v = turbulent_ehsv();
+    let (cq, w, rho) = (0.61, v.stage.w_a, 870.0);
+    // Unloaded symmetric actuator (P_L1 = P_L2 = P_s/2): Q_L = C_q w x √(P_s/ρ) per spool,
+    // linear in x (Fig. M5).
+    let mut x = v.rest(&ehsv_ports());
+    for xs in [1e-4, 2e-4, 4e-4] {
+        (x[X_A], x[X_B]) = (xs, xs);
+        let f = v.flows(&x, &ehsv_ports());
+        let q = cq * w * xs * (P_S / rho).sqrt();
+        assert!(rel(f.q_a, q) < 1e-9 && rel(-f.q_b, q) < 1e-9);
+    }
+    // Blocked load (piston held): P_L → P_s for x > 0 (no leakage at c_r = 0).
+    let blocked = load(v, 0.5, 1e12, 0.0, 0.0);
+    let end = ehsv_load_run(blocked, 0.2, |_, _| {});
+    let p_l = end[8] - end[9];
+    assert!((p_l - P_S).abs() < 1e-3 * P_S, "P_L {p_l}");
+    // Mass + damper (K = 0): steady velocity with A P_L = B ẏ and C_q w x √((P_s − P_L)/ρ) = A ẏ.
+    let (area, b) = (1e-3, 2e5);
+    let end = ehsv_load_run(load(v, 0.5, 1000.0, b, 0.0), 0.6, |_, _| {});
+    let (vel, p_l) = (end[11], end[8] - end[9]);
+    assert!(
+        rel(area * p_l, b * vel) < 1e-3,
+        "A P_L {} vs B v {}",
+        area * p_l,
+        b * vel
+    );
+    let q = cq * w * end[X_A] * ((P_S - p_l) / rho).sqrt();
+    assert!(rel(q, area * vel) < 1e-3, "{q} vs {}", area * vel);
+    // With a spring the load flow returns to 0.
+    let end = ehsv_load_run(load(v, 0.5, 1000.0, b, 2e6), 1.5, |_, _| {});
+    assert!(end[11].abs() < 1e-4 * vel, "v {}", end[11]);
+}
+
+/// ∂f/∂x of the EHSV's rhs at x0 by central differences, and ∂f/∂Δi.
+fn ehsv_jacobian(v: &Ehsv, ports: &Ports, x0: &[f64; 8]) -> ([[f64; 8]; 8], [f64; 8]) {
+    let sc = v.scale();
+    let mut jac = [[0.0; 8]; 8];
+    let f = |x: &[f64; 8], u: f64| {
+        let mut dx = [0.0; 8];
+        v.rhs(u, ports, x, &mut dx);
+        dx
+    };
+    for j in 0..8 {
+        let d = 1e-5 * sc[j];
+        let (mut xp, mut xm) = (*x0, *x0);
+        xp[j] += d;
+        xm[j] -= d;
+        let (fp, fm) = (f(&xp, 0.0), f(&xm, 0.0));
+        for i in 0..8 {
+            jac[i][j] = (fp[i] - fm[i]) / (2.0 * d);
+        }
+    }
+    let du = 1e-4;
+    let (fp, fm) = (f(x0, du), f(x0, -du));
+    let b = std::array::from_fn(|i| (fp[i] - fm[i]) / (2.0 * du * v.motor.i_rated));
+    (jac, b)
+}
+
+/// The linearised EHSV (4.1)–(4.5): ẋ = J (x − x0) + b Δi.
+struct LinearEhsv {
+    jac: [[f64; 8]; 8],
+    b: [f64; 8],
+    x0: [f64; 8],
+    di: f64,
+    scale: [f64; 8],
+}
+
+impl HybridSystem<8> for LinearEhsv {
+    fn rhs(&self, _: f64, x: &[f64; 8], dx: &mut [f64; 8]) {
+        for ((d, row), b) in dx.iter_mut().zip(&self.jac).zip(&self.b) {
+            let lin: f64 = row
+                .iter()
+                .zip(x)
+                .zip(&self.x0)
+                .map(|((a, x), x0)| a * (x - x0))
+                .sum();
+            *d = b * self.di + lin;
+        }
+    }
+    fn events(&self, _: f64, _: &[f64; 8], _: &mut dyn FnMut(f64)) {}
+    type Switch = &'static str;
+    fn settle(&mut self, _: f64, _: &mut [f64; 8]) -> Option<&'static str> {
+        None
+    }
+    fn admissible(&self, _: &[f64; 8]) -> bool {
+        true
+    }
+    fn scale(&self) -> [f64; 8] {
+        self.scale
+    }
+}
+
+#[test]
+fn c31_linearised_model_coefficients_and_small_step() {
+    let mut v = turbulent_ehsv();
+    v.spool.l_s = 0.0;
+    let ports = ehsv_ports();
+    let x0 = v.rest(&ports);
+    let (jac, b) = ehsv_jacobian(&v, &ports, &x0);
+    let (m, pl, s) = (v.motor, v.pilot, v.spool);
+    let (cq, rho, pao) = (0.61f64, 870.0f64, x0[P_A]);
+    let pi = std::f64::consts::PI;
+    // The derived coefficients of seed-models.md §1.2 (C1 with the null negative stiffness).
+    let c1 = (m.k_a - m.k_m - 16.0 * pi * cq * cq * pl.x_f0 * m.r * m.r * pao) / m.j_a;
+    let c3 = m.r * (pl.a_n() + 4.0 * pi * cq * cq * pl.x_f0.powi(2)) / m.j_a;
+    let c6 = pl.beta * cq * pi * pl.d_n * m.r * (2.0 * pao / rho).sqrt() / pl.v_a;
+    let c7 = pl.beta / pl.v_a
+        * (cq * pl.a_o() / (2.0 * rho * (P_S - pao)).sqrt()
+            + cq * pi * pl.d_n * pl.x_f0 / (2.0 * rho * pao).sqrt());
+    let c8 = pl.beta * s.a_s / pl.v_a;
+    let k_flow = 2.0 * cq * 0.98 * 69f64.to_radians().cos() * v.stage.w_a * (P_S - ports.p_a);
+    let checks = [
+        ("C1", -jac[OMEGA][THETA], c1),
+        ("C2", -jac[OMEGA][OMEGA], m.b_a / m.j_a),
+        ("C3", -jac[OMEGA][P_A], c3),
+        ("C4", jac[OMEGA][P_B], c3),
+        ("C5", b[OMEGA], m.k_i / m.j_a),
+        ("C6", jac[P_A][THETA], c6),
+        ("C7", -jac[P_A][P_A], c7),
+        ("C8", -jac[P_A][V_A], c8),
+        ("C9", -jac[P_A][V_B], c8),
+        ("C10", -jac[P_B][THETA], c6),
+        ("C11", -jac[P_B][P_B], c7),
+        ("C12", jac[P_B][V_A], c8),
+        ("C13", jac[P_B][V_B], c8),
+        ("C14", jac[V_A][P_A], s.a_s / s.m_s),
+        ("C15", -jac[V_A][P_B], s.a_s / s.m_s),
+        ("C16", -jac[V_A][X_A], (2.0 * s.k_s + k_flow) / s.m_s),
+        ("C17", -jac[V_A][V_A], s.b_s / s.m_s),
+        ("C18", jac[V_B][P_A], s.a_s / s.m_s),
+        ("C19", -jac[V_B][P_B], s.a_s / s.m_s),
+        ("C20", -jac[V_B][X_B], (2.0 * s.k_s + k_flow) / s.m_s),
+        ("C21", -jac[V_B][V_B], s.b_s / s.m_s),
+    ];
+    for (name, got, want) in checks {
+        assert!(want > 0.0, "{name} {want}");
+        assert!(
+            rel(got, want) < 1e-5,
+            "{name}: Jacobian {got} vs formula {want}"
+        );
+    }
+    // A 1 % rated-current step: the nonlinear and linear responses agree within 2 %.
+    let di = 0.01 * m.i_rated;
+    let mut lin = LinearEhsv {
+        jac,
+        b,
+        x0,
+        di,
+        scale: v.scale(),
+    };
+    let mut nl = Run::new(v, ports, 1e-10);
+    let (mut xl, mut tl) = (x0, 0.0);
+    let mut solver = Rosenbrock::new(1e-10);
+    solver.h_max = 1e-4;
+    let mut worst: f64 = 0.0;
+    let mut samples = Vec::new();
+    for k in 1..=60 {
+        let t = k as f64 * 1e-3;
+        nl.advance(0.01, t);
+        solver
+            .integrate(&mut lin, &mut tl, &mut xl, t, &mut None)
+            .unwrap();
+        samples.push((nl.x[X_A], xl[X_A]));
+    }
+    let final_lin = samples.last().unwrap().1;
+    for (a, l) in samples {
+        worst = worst.max((a - l).abs() / final_lin);
+    }
+    eprintln!("C31: worst |x_a nonlinear − linear| = {worst:.2e} of the final x_a");
+    assert!(worst < 2e-2);
+}
+
+#[test]
+fn c33_step_response_spool_settles_actuator_ramps() {
+    // 3 mA step at fixed port pressures (seed 001 Figs. M2, M3): the spool rises without
+    // overshoot and settles in ~10 ms; the flapper stays clear of the nozzles.
+    let v = Ehsv::default();
+    let mut run = Run::new(v, ehsv_ports(), 1e-9);
+    let mut trace = Vec::new();
+    for k in 1..=100 {
+        run.advance(1.0, k as f64 * 1e-3);
+        trace.push((run.t, run.x[X_A], run.x[THETA].abs()));
+    }
+    let x_final = run.x[X_A];
+    let peak = trace.iter().map(|s| s.1).fold(f64::MIN, f64::max);
+    let theta_peak = trace.iter().map(|s| s.2).fold(0.0, f64::max);
+    let t90 = trace.iter().find(|s| s.1 > 0.9 * x_final).unwrap().0;
+    let flapper = theta_peak * v.motor.r / v.pilot.x_f0;
+    eprintln!(
+        "C33: x_a final {x_final:.4e} m, peak/final {:.5}, t90 {t90:.3} s, flapper peak {flapper:.3} of x_f0",
+        peak / x_final
+    );
+    assert!(
+        peak <= 1.001 * x_final,
+        "spool overshoot {}",
+        peak / x_final
+    );
+    assert!(t90 < 0.02 && flapper < 0.9);
+    // On a 1000 kg mass load (Fig. M4) the actuator ramps: after the oil-column transient the
+    // mean speed over successive 50 ms windows is constant.
+    let mut speeds = Vec::new();
+    ehsv_load_run(load(v, 1.0, 1000.0, 0.0, 0.0), 0.4, |_, x| {
+        speeds.push(x[11])
+    });
+    let mean = |r: std::ops::Range<usize>| speeds[r.clone()].iter().sum::<f64>() / r.len() as f64;
+    let (v1, v2) = (mean(300..350), mean(350..400));
+    eprintln!("C33: actuator speed {v1:.4} → {v2:.4} m/s");
+    assert!(v2 > 0.0 && rel(v1, v2) < 1e-2, "{v1} vs {v2}");
 }

@@ -29,7 +29,7 @@
 //! takes q_A, q_B, q_P from `flows` instead of `SpoolValve::flows`.
 
 pub mod datasheet;
-
+pub mod ehsv;
 pub mod proportional;
 pub mod solenoid_valve;
 
