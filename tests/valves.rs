@@ -1006,3 +1006,39 @@ fn c33_step_response_spool_settles_actuator_ramps() {
     eprintln!("C33: actuator speed {v1:.4} → {v2:.4} m/s");
     assert!(v2 > 0.0 && rel(v1, v2) < 1e-2, "{v1} vs {v2}");
 }
+
+#[test]
+fn solenoid_valve_large_steps_settle_statically_or_rest_on_a_stop() {
+    // Work ports at p_S/2, 100 bar supply: a half command (differential current I/2) settles on
+    // the nonlinear static solution, x ≈ 0.48 x_max, where the flow of (2.13b) is 18 % off.
+    let v = SolenoidValve::default();
+    let p = Ports {
+        p_s: 100e5,
+        p_t: 0.0,
+        p_a: 50e5,
+        p_b: 50e5,
+    };
+    let mut run = Run::new(v, p, 1e-9);
+    run.advance(0.5, 0.3);
+    let x_st = v.static_position(0.5, &p);
+    assert!(rel(run.x[2], x_st) < 1e-6, "{} vs {x_st}", run.x[2]);
+    assert_eq!(run.bench.valve.mode(), SpoolMode::Free);
+    let q_lin = v.linear_flow_gain(50e5).unwrap() * 0.5 * v.v_max * 50e5f64.sqrt();
+    let off = rel(run.flows().q_a, q_lin);
+    eprintln!(
+        "x = {:.3} x_max; (2.13b) off by {off:.3}",
+        run.x[2] / v.x_max
+    );
+    assert!(off > 0.1);
+    // Full command without pressure: the spool rests on the stop, leaves it when the command
+    // falls, and reaches the other stop on a full negative command.
+    let mut run = Run::new(v, NO_PRESSURE, 1e-9);
+    run.advance(1.0, 0.2);
+    assert_eq!(run.bench.valve.mode(), SpoolMode::AtMax);
+    assert_eq!((run.x[2], run.x[3]), (v.x_max, 0.0));
+    run.advance(0.0, 0.5);
+    assert_eq!(run.bench.valve.mode(), SpoolMode::Free);
+    assert!(run.x[2].abs() < 1e-6 * v.x_max);
+    run.advance(-1.0, 0.7);
+    assert_eq!(run.bench.valve.mode(), SpoolMode::AtMin);
+}

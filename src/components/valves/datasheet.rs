@@ -44,9 +44,10 @@ pub struct Datasheet {
 }
 
 impl Default for Datasheet {
-    /// A 38 L/min, 70 bar valve (Moog G761/772 size), leakage 1.5 L/min at 210 bar, −90° at
-    /// 80 Hz with −3 dB at 82 Hz (ζ ≈ 0.7, the spool this model uses by default: ω = 500 rad/s
-    /// is 79.6 Hz), rated current 15 mA.
+    /// A 38 L/min valve at 70 bar (a size of the Moog 772 series: 10, 19 or 38 L/min at 35 bar
+    /// per land); the rest chosen here: leakage 1.5 L/min at 210 bar (2.4 % of the full flow
+    /// there, inside seed 000's "2 to 3 %"), −90° at 80 Hz and −3 dB at 82 Hz (ζ = 0.69, about
+    /// the servo model's default spool ω = 500 rad/s = 79.6 Hz, ζ = 0.7), rated current 15 mA.
     fn default() -> Self {
         Datasheet {
             q_nom: 38.0 / 60_000.0,
