@@ -8,6 +8,8 @@
 //! - [`solenoid_valve`]: the physical single-stage valve of seed 000 §2.2–2.3: coil RL circuit,
 //!   one or two solenoids, centring springs, steady and transient flow forces, spool stops.
 //! - [`ehsv`]: the two-stage two-spool flapper-nozzle servovalve of seed 001.
+//! - [`pilot_operated`]: parts of seed 002's pilot-operated proportional valve: the PWM drive
+//!   and flux-linkage solenoid, the pilot's U-notch ports and springs, the control chambers.
 //!
 //! # The interface for integration: [`ValveModel`]
 //!
@@ -30,6 +32,7 @@
 
 pub mod datasheet;
 pub mod ehsv;
+pub mod pilot_operated;
 pub mod proportional;
 pub mod solenoid_valve;
 

@@ -1,0 +1,267 @@
+//! Parts of seed 002's pilot-operated proportional valve (claims C34–C38, C40, C41, C44 of
+//! ../shared/reference/seed-models.md §2): the PWM drive and solenoid through the integrator,
+//! the rest as functions.
+
+use servo_cylinder::components::valves::pilot_operated::{
+    u_notch_area, ControlChambers, DrivePhase, PilotPorts, PilotSpring, Pwm, PwmSolenoid,
+    SolenoidFit,
+};
+use servo_cylinder::solver::{HybridSystem, Rosenbrock};
+
+/// The drive and solenoid as a system of their own (the pilot held at x_p).
+struct Drive(PwmSolenoid);
+
+impl HybridSystem<2> for Drive {
+    fn rhs(&self, _: f64, x: &[f64; 2], dx: &mut [f64; 2]) {
+        self.0.rhs(x, dx);
+    }
+    fn events(&self, t: f64, x: &[f64; 2], g: &mut dyn FnMut(f64)) {
+        self.0.events(t, x, g);
+    }
+    type Switch = &'static str;
+    fn settle(&mut self, t: f64, x: &mut [f64; 2]) -> Option<&'static str> {
+        self.0.settle(t, x).then_some(match self.0.phase {
+            DrivePhase::On => "on",
+            DrivePhase::Off => "off",
+            DrivePhase::Blocked => "blocked",
+        })
+    }
+    fn admissible(&self, x: &[f64; 2]) -> bool {
+        x.iter().all(|v| v.is_finite())
+    }
+    fn scale(&self) -> [f64; 2] {
+        [0.1, 0.1]
+    }
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a / b - 1.0).abs()
+}
+
+/// Runs the drive at duty `d_c` from (t, x) to `t_end`, sampling the current at every PWM
+/// period start and collecting the switches.
+fn drive(
+    sys: &mut Drive,
+    solver: &mut Rosenbrock<2>,
+    t: &mut f64,
+    x: &mut [f64; 2],
+    d_c: f64,
+    t_end: f64,
+    switches: &mut Vec<(f64, String)>,
+) -> Vec<(f64, f64)> {
+    sys.0.d_c = d_c;
+    let period = 1.0 / sys.0.pwm.f_p;
+    let mut samples = Vec::new();
+    while *t < t_end - 1e-12 {
+        let next = ((*t / period).round() + 1.0) * period;
+        let mut log = |tt: f64, what: &str| switches.push((tt, what.to_string()));
+        solver
+            .integrate(sys, t, x, next.min(t_end), &mut Some(&mut log))
+            .expect("integration");
+        samples.push((*t, sys.0.current(x)));
+    }
+    samples
+}
+
+#[test]
+fn c34_output_duty_drifts_by_the_shut_off_delay() {
+    let pwm = Pwm::default();
+    // 26 µs at 2 kHz: +0.052, so 0.55 → 0.602; none at 0; saturation from 0.948.
+    assert!((pwm.duty_out(0.55) - 0.602).abs() < 1e-12);
+    assert_eq!(pwm.duty_out(0.0), 0.0);
+    assert!((pwm.duty_out(1e-9) - 0.052).abs() < 1e-8);
+    assert_eq!(pwm.duty_out(0.948 + 1e-9), 1.0);
+    assert!(pwm.duty_out(0.947) < 1.0);
+    // Through the integrator: the high time of each period is D_out·T to 1e-6 of T.
+    let mut sys = Drive(PwmSolenoid::new(pwm, SolenoidFit::default(), 0.55));
+    let mut solver = Rosenbrock::new(1e-8);
+    solver.h_max = 1e-4;
+    let (mut t, mut x) = (0.0, [0.0, 0.0]);
+    let mut switches = Vec::new();
+    drive(
+        &mut sys,
+        &mut solver,
+        &mut t,
+        &mut x,
+        0.55,
+        0.02,
+        &mut switches,
+    );
+    let period = 5e-4;
+    let offs: Vec<f64> = switches
+        .iter()
+        .filter(|s| s.1 == "off")
+        .map(|s| s.0)
+        .collect();
+    assert!(offs.len() >= 39, "{} off switches", offs.len());
+    for t_off in offs {
+        let high = t_off - (t_off / period).floor() * period;
+        assert!(
+            (high / period - 0.602).abs() < 1e-6,
+            "high fraction {}",
+            high / period
+        );
+    }
+}
+
+#[test]
+fn c35_reverse_voltage_drive_current_never_negative_and_falls_fast() {
+    let pwm = Pwm::default();
+    // (7), (8): on u = U_s − i R_on; off u = −U_s − i R_off while i > 0, then 0.
+    assert_eq!(pwm.voltage(true, 2.0), 24.0 - 2.0 * 0.5);
+    assert_eq!(pwm.voltage(false, 2.0), -24.0 - 2.0 * 1.0);
+    assert_eq!(pwm.voltage(false, 0.0), 0.0);
+    let d_c = 0.66;
+    let mut sys = Drive(PwmSolenoid::new(pwm, SolenoidFit::default(), d_c));
+    let mut solver = Rosenbrock::new(1e-8);
+    solver.h_max = 1e-4;
+    let (mut t, mut x) = (0.0, [0.0, 0.0]);
+    let mut sw = Vec::new();
+    let on = drive(&mut sys, &mut solver, &mut t, &mut x, d_c, 0.3, &mut sw);
+    let i_final = on.last().unwrap().1;
+    let rise = on.iter().find(|s| s.1 >= 0.95 * i_final).unwrap().0;
+    let off = drive(&mut sys, &mut solver, &mut t, &mut x, 0.0, 0.4, &mut sw);
+    // The fall ends where the diodes block (the current-zero event).
+    let fall = sw.iter().find(|s| s.0 > 0.3 && s.1 == "blocked").unwrap().0 - 0.3;
+    let min_i = on.iter().chain(&off).map(|s| s.1).fold(f64::MAX, f64::min);
+    eprintln!(
+        "C35: i_final {i_final:.3} A, rise to 95 % {:.1} ms, fall to 0 {:.1} ms, ratio {:.1}, min i {min_i:.2e}",
+        rise * 1e3,
+        fall * 1e3,
+        rise / fall
+    );
+    // Paper: ≈ 50 ms up, ≈ 5 ms down (Fig. 20), ±30 %.
+    assert!(min_i >= -1e-12, "negative current {min_i}");
+    assert!(rel(rise, 50e-3) < 0.3 && rel(fall, 5e-3) < 0.3);
+    assert!((7.0..13.0).contains(&(rise / fall)));
+    assert_eq!(sys.0.phase, DrivePhase::Blocked);
+}
+
+#[test]
+fn c36_full_duty_settles_on_the_resistive_current() {
+    let pwm = Pwm::default();
+    let coil = SolenoidFit::default();
+    let mut sys = Drive(PwmSolenoid::new(pwm, coil, 1.0));
+    let mut solver = Rosenbrock::new(1e-10);
+    solver.h_max = 1e-3;
+    let (mut t, mut x) = (0.0, [0.0, 0.0]);
+    solver
+        .integrate(&mut sys, &mut t, &mut x, 0.5, &mut None)
+        .unwrap();
+    // DC: u_L = 0, i_d = 0, i = i_L = u_s/R with u_s = U_s − i R_on.
+    let i = sys.0.current(&x);
+    let u_s = sys.0.voltage(&x);
+    assert!(rel(i, 24.0 / (10.0 + 0.5)) < 1e-6 && rel(i, u_s / coil.r) < 1e-6);
+    assert!(x[1].abs() < 1e-6 * i);
+    // λ is the root of f3 λ³ + f1 λ = i.
+    assert!(rel(x[0], coil.flux(i, 0.0)) < 1e-6);
+    assert!(rel(coil.i_l(coil.flux(i, 0.0), 0.0), i) < 1e-12);
+}
+
+#[test]
+fn c38_pilot_spring_slopes_and_continuity() {
+    let s = PilotSpring {
+        k_p: 10e3,
+        x0: 0.5e-3,
+        f_pk0: 5.0,
+    };
+    let slope = |x: f64| (s.force(x + 1e-7) - s.force(x - 1e-7)) / 2e-7;
+    assert!(rel(slope(0.2e-3), 20e3) < 1e-9 && rel(slope(1.0e-3), 10e3) < 1e-9);
+    for x in [0.1e-3, 0.7e-3, 1.5e-3] {
+        assert_eq!(s.force(-x), -s.force(x));
+    }
+    // F_pk0 = k_p x0: continuous at x0; otherwise a jump of k_p x0 − F_pk0.
+    let jump = |s: &PilotSpring| s.force(s.x0) - s.force(s.x0 * (1.0 - 1e-12));
+    assert!(jump(&s).abs() < 1e-6);
+    let t = PilotSpring { f_pk0: 8.0, ..s };
+    assert!((jump(&t) - 3.0).abs() < 1e-6);
+}
+
+#[test]
+fn c40_u_notch_area() {
+    let (n, r) = (2.0, 0.5e-3);
+    assert_eq!(u_notch_area(n, r, 0.0), 0.0);
+    assert_eq!(u_notch_area(n, r, -1e-4), 0.0);
+    let half = n * std::f64::consts::PI * r * r / 2.0;
+    assert!(rel(u_notch_area(n, r, r), half) < 1e-12);
+    // Continuous slope 2 n R_u at y = R_u, linear beyond.
+    let d = 1e-9;
+    let below = (u_notch_area(n, r, r) - u_notch_area(n, r, r - d)) / d;
+    let above = (u_notch_area(n, r, r + d) - u_notch_area(n, r, r)) / d;
+    assert!(rel(below, 2.0 * n * r) < 1e-5 && rel(above, 2.0 * n * r) < 1e-6);
+    assert!(
+        rel(
+            u_notch_area(n, r, 3.0 * r) - u_notch_area(n, r, 2.0 * r),
+            2.0 * n * r * r
+        ) < 1e-9
+    );
+    // Small openings: A ≈ n (4√2/3) √R_u y^{3/2}.
+    let y = 1e-4 * r;
+    let small = n * 4.0 * 2f64.sqrt() / 3.0 * r.sqrt() * y.powf(1.5);
+    assert!(rel(u_notch_area(n, r, y), small) < 1e-3);
+}
+
+#[test]
+fn c41_pilot_port_schedule_has_the_dead_zone() {
+    let p = PilotPorts::default();
+    // Seed 002: Δ2 = 1.10 mm; Δ1 = 0.45 · 2.0 mm.
+    assert!((p.delta2 - 1.10e-3).abs() < 1e-15 && (p.delta1 - 0.90e-3).abs() < 1e-15);
+    let a = p.areas(0.0);
+    assert!(a.at > 0.0 && a.bt > 0.0 && a.pa == 0.0 && a.pb == 0.0);
+    // +x_p: A–T closes at Δ1, P–A opens at Δ2, B–T stays open; A is isolated in between.
+    assert!(p.areas(0.89e-3).at > 0.0 && p.areas(0.91e-3).at == 0.0);
+    for x in [0.91e-3, 1.0e-3, 1.09e-3] {
+        let a = p.areas(x);
+        assert!(a.pa == 0.0 && a.at == 0.0 && a.bt > 0.0, "{x}: {a:?}");
+    }
+    assert!(p.areas(1.11e-3).pa > 0.0);
+    // The mirror for −x_p.
+    for x in [0.5e-3, 1.0e-3, 1.5e-3] {
+        let (a, b) = (p.areas(x), p.areas(-x));
+        assert_eq!((a.pa, a.at, a.pb, a.bt), (b.pb, b.bt, b.pa, b.at));
+    }
+}
+
+#[test]
+fn c44_control_chamber_leakage_and_oil_stiffness() {
+    let c = ControlChambers::default();
+    let (ta, tb) = c.leak_time_constants();
+    assert!((ta * 1e3 - 91.9).abs() < 0.05 && (tb * 1e3 - 105.4).abs() < 0.05);
+    assert!(rel(c.oil_stiffness(), 6.96e7) < 1e-3);
+    // Pilot closed, main spool held: the pressures decay as exp(−t/τ) (fit over 2 τ_A, 1 %).
+    let mut sys = Chambers(c);
+    let mut solver = Rosenbrock::new(1e-9);
+    let (mut t, mut p) = (0.0, [5e6, 4e6]);
+    solver
+        .integrate(&mut sys, &mut t, &mut p, 2.0 * ta, &mut None)
+        .unwrap();
+    let (fit_a, fit_b) = (-t / (p[0] / 5e6).ln(), -t / (p[1] / 4e6).ln());
+    assert!(
+        rel(fit_a, ta) < 1e-2 && rel(fit_b, tb) < 1e-2,
+        "{fit_a} {fit_b}"
+    );
+    // Spool motion compresses one chamber and expands the other.
+    let (ra, rb) = c.pressure_rates(0.0, 0.0, 0.0, 0.0, 0.01);
+    assert!(ra < 0.0 && rb > 0.0);
+}
+
+/// The control chambers with the pilot closed and the main spool held.
+struct Chambers(ControlChambers);
+
+impl HybridSystem<2> for Chambers {
+    fn rhs(&self, _: f64, x: &[f64; 2], dx: &mut [f64; 2]) {
+        let (a, b) = self.0.pressure_rates(0.0, 0.0, x[0], x[1], 0.0);
+        *dx = [a, b];
+    }
+    fn events(&self, _: f64, _: &[f64; 2], _: &mut dyn FnMut(f64)) {}
+    type Switch = &'static str;
+    fn settle(&mut self, _: f64, _: &mut [f64; 2]) -> Option<&'static str> {
+        None
+    }
+    fn admissible(&self, _: &[f64; 2]) -> bool {
+        true
+    }
+    fn scale(&self) -> [f64; 2] {
+        [1e5, 1e5]
+    }
+}
