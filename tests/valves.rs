@@ -25,12 +25,14 @@ impl<const M: usize, V: ValveModel<M>> HybridSystem<M> for Bench<V> {
     fn rhs(&self, _: f64, x: &[f64; M], dx: &mut [f64; M]) {
         self.valve.rhs(self.u, &self.ports, x, dx);
     }
-    fn events(&self, _: f64, x: &[f64; M], g: &mut dyn FnMut(f64)) {
-        self.valve.events(self.u, &self.ports, x, g);
+    fn events(&self, t: f64, x: &[f64; M], g: &mut dyn FnMut(f64)) {
+        self.valve.events(t, self.u, &self.ports, x, g);
     }
     type Switch = &'static str;
-    fn settle(&mut self, _: f64, x: &mut [f64; M]) -> Option<&'static str> {
-        self.valve.settle(self.u, &self.ports, x).then_some("stop")
+    fn settle(&mut self, t: f64, x: &mut [f64; M]) -> Option<&'static str> {
+        self.valve
+            .settle(t, self.u, &self.ports, x)
+            .then_some("stop")
     }
     fn admissible(&self, x: &[f64; M]) -> bool {
         self.valve.admissible(x)
@@ -739,15 +741,15 @@ impl HybridSystem<12> for EhsvLoad {
         dx[10] = x[11];
         dx[11] = (self.area * (x[8] - x[9]) - self.damping * x[11] - self.k * x[10]) / self.mass;
     }
-    fn events(&self, _: f64, x: &[f64; 12], g: &mut dyn FnMut(f64)) {
+    fn events(&self, t: f64, x: &[f64; 12], g: &mut dyn FnMut(f64)) {
         self.valve
-            .events(self.u, &self.ports(x), &Self::split(x), g);
+            .events(t, self.u, &self.ports(x), &Self::split(x), g);
     }
     type Switch = &'static str;
-    fn settle(&mut self, _: f64, x: &mut [f64; 12]) -> Option<&'static str> {
+    fn settle(&mut self, t: f64, x: &mut [f64; 12]) -> Option<&'static str> {
         let ports = self.ports(x);
         let mut xv = Self::split(x);
-        let changed = self.valve.settle(self.u, &ports, &mut xv);
+        let changed = self.valve.settle(t, self.u, &ports, &mut xv);
         x[..8].copy_from_slice(&xv);
         changed.then_some("stop")
     }

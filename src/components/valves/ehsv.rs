@@ -426,7 +426,7 @@ impl ValveModel<8> for Ehsv {
             q_p: in_a + in_b,
         }
     }
-    fn events(&self, _: f64, p: &Ports, x: &[f64; 8], g: &mut dyn FnMut(f64)) {
+    fn events(&self, _: f64, _: f64, p: &Ports, x: &[f64; 8], g: &mut dyn FnMut(f64)) {
         let dp = x[P_A] - x[P_B];
         let x_max = self.spool.x_max;
         stop_events(
@@ -444,7 +444,7 @@ impl ValveModel<8> for Ehsv {
             g,
         );
     }
-    fn settle(&mut self, _: f64, p: &Ports, x: &mut [f64; 8]) -> bool {
+    fn settle(&mut self, _: f64, _: f64, p: &Ports, x: &mut [f64; 8]) -> bool {
         let before = self.mode;
         let dp = x[P_A] - x[P_B];
         let x_max = self.spool.x_max;

@@ -22,8 +22,8 @@
 //! - (b) the derivatives of its own states ([`ValveModel::rhs`]);
 //! - (c) the flows into A and B and out of P ([`ValveModel::flows`]), from which the servo
 //!   model's chambers integrate as today;
-//! - (d) its event functions and switching rules at the spool stops ([`ValveModel::events`],
-//!   [`ValveModel::settle`]) with the sign convention of
+//! - (d) its event functions and switching rules at the spool stops and drive edges
+//!   ([`ValveModel::events`], [`ValveModel::settle`], given the time) with the sign convention of
 //!   [`HybridSystem`](crate::solver::HybridSystem), and which states must stay inside their
 //!   physical range ([`ValveModel::admissible`]).
 //!
@@ -65,10 +65,12 @@ pub trait ValveModel<const M: usize> {
     fn rhs(&self, u: f64, ports: &Ports, x: &[f64; M], dx: &mut [f64; M]);
     /// Flows into A and B and out of P [m³/s].
     fn flows(&self, x: &[f64; M], ports: &Ports) -> PortFlows;
-    /// Event functions of the current mode (≤ 0 while it holds).
-    fn events(&self, u: f64, ports: &Ports, x: &[f64; M], g: &mut dyn FnMut(f64));
-    /// Applies the switching rules (projecting the state onto a stop); true if the mode changed.
-    fn settle(&mut self, u: f64, ports: &Ports, x: &mut [f64; M]) -> bool;
+    /// Event functions of the current mode at time `t` [s] (≤ 0 while it holds; a PWM drive
+    /// switches on the time).
+    fn events(&self, t: f64, u: f64, ports: &Ports, x: &[f64; M], g: &mut dyn FnMut(f64));
+    /// Applies the switching rules at `t` [s] (projecting the state onto a stop); true if the
+    /// mode changed.
+    fn settle(&mut self, t: f64, u: f64, ports: &Ports, x: &mut [f64; M]) -> bool;
     /// False for states the physics excludes (e.g. a non-positive pilot pressure).
     fn admissible(&self, x: &[f64; M]) -> bool {
         x.iter().all(|v| v.is_finite())

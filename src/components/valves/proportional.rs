@@ -93,11 +93,11 @@ impl ValveModel<2> for ProportionalValve {
     fn flows(&self, x: &[f64; 2], ports: &Ports) -> PortFlows {
         main_stage_flows(&self.stage, x[0], ports)
     }
-    fn events(&self, u: f64, _: &Ports, x: &[f64; 2], g: &mut dyn FnMut(f64)) {
+    fn events(&self, _: f64, u: f64, _: &Ports, x: &[f64; 2], g: &mut dyn FnMut(f64)) {
         self.spool
             .events(self.mode, x[0], self.reference(u), &mut |v| g(v));
     }
-    fn settle(&mut self, u: f64, _: &Ports, x: &mut [f64; 2]) -> bool {
+    fn settle(&mut self, _: f64, u: f64, _: &Ports, x: &mut [f64; 2]) -> bool {
         let before = self.mode;
         let [mut xv, mut vv] = *x;
         self.mode = self

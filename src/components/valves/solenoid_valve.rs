@@ -317,7 +317,7 @@ impl ValveModel<4> for SolenoidValve {
     fn flows(&self, x: &[f64; 4], p: &Ports) -> PortFlows {
         main_stage_flows(&self.stage, x[2], p)
     }
-    fn events(&self, _: f64, p: &Ports, x: &[f64; 4], g: &mut dyn FnMut(f64)) {
+    fn events(&self, _: f64, _: f64, p: &Ports, x: &[f64; 4], g: &mut dyn FnMut(f64)) {
         match self.mode {
             SpoolMode::Free => {
                 g(x[2] - self.x_max);
@@ -328,7 +328,7 @@ impl ValveModel<4> for SolenoidValve {
             SpoolMode::AtMin => g(self.net_force(x[0], x[1], -self.x_max, 0.0, p)),
         }
     }
-    fn settle(&mut self, _: f64, p: &Ports, x: &mut [f64; 4]) -> bool {
+    fn settle(&mut self, _: f64, _: f64, p: &Ports, x: &mut [f64; 4]) -> bool {
         let before = self.mode;
         for _ in 0..3 {
             let f = |x_s: f64| self.net_force(x[0], x[1], x_s, 0.0, p);
