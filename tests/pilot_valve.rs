@@ -1,6 +1,6 @@
-//! Parts of seed 002's pilot-operated proportional valve (claims C34–C38, C40, C41, C44 of
-//! ../shared/reference/seed-models.md §2): the PWM drive and solenoid through the integrator,
-//! the rest as functions.
+//! Seed 002's pilot-operated proportional valve (claims C34–C38, C40, C41, C44–C47 of
+//! ../shared/reference/seed-models.md §2): the PWM drive and solenoid and the assembled valve
+//! through the integrator, the other parts as functions.
 
 use servo_cylinder::components::valves::pilot_operated::{
     u_notch_area, ControlChambers, DrivePhase, PilotPorts, PilotSpring, Pwm, PwmSolenoid,
@@ -241,7 +241,7 @@ fn c44_control_chamber_leakage_and_oil_stiffness() {
         "{fit_a} {fit_b}"
     );
     // Spool motion compresses one chamber and expands the other.
-    let (ra, rb) = c.pressure_rates(0.0, 0.0, 0.0, 0.0, 0.01);
+    let (ra, rb) = c.pressure_rates(0.0, 0.0, 1e6, 1e6, 0.01, 0.0);
     assert!(ra < 0.0 && rb > 0.0);
 }
 
@@ -250,7 +250,7 @@ struct Chambers(ControlChambers);
 
 impl HybridSystem<2> for Chambers {
     fn rhs(&self, _: f64, x: &[f64; 2], dx: &mut [f64; 2]) {
-        let (a, b) = self.0.pressure_rates(0.0, 0.0, x[0], x[1], 0.0);
+        let (a, b) = self.0.pressure_rates(0.0, 0.0, x[0], x[1], 0.0, 0.0);
         *dx = [a, b];
     }
     fn events(&self, _: f64, _: &[f64; 2], _: &mut dyn FnMut(f64)) {}
@@ -264,4 +264,152 @@ impl HybridSystem<2> for Chambers {
     fn scale(&self) -> [f64; 2] {
         [1e5, 1e5]
     }
+}
+
+use servo_cylinder::components::valves::pilot_operated::valve::{PilotOperatedValve, X_M, X_P};
+use servo_cylinder::components::valves::{Ports, ValveModel};
+
+struct Valve {
+    v: PilotOperatedValve,
+    u: f64,
+    ports: Ports,
+}
+
+impl HybridSystem<13> for Valve {
+    fn rhs(&self, _: f64, x: &[f64; 13], dx: &mut [f64; 13]) {
+        self.v.rhs(self.u, &self.ports, x, dx);
+    }
+    fn events(&self, t: f64, x: &[f64; 13], g: &mut dyn FnMut(f64)) {
+        self.v.events(t, self.u, &self.ports, x, g);
+    }
+    type Switch = &'static str;
+    fn settle(&mut self, t: f64, x: &mut [f64; 13]) -> Option<&'static str> {
+        self.v.settle(t, self.u, &self.ports, x).then_some("switch")
+    }
+    fn admissible(&self, x: &[f64; 13]) -> bool {
+        self.v.admissible(x)
+    }
+    fn scale(&self) -> [f64; 13] {
+        self.v.scale()
+    }
+}
+
+/// 10 MPa supply, A and B connected (seed 002's test bench): both work ports at P_s/2.
+fn bench_ports() -> Ports {
+    Ports {
+        p_s: 10e6 + 1e5,
+        p_t: 1e5,
+        p_a: 5e6 + 1e5,
+        p_b: 5e6 + 1e5,
+    }
+}
+
+/// Timing of a 0 → 90 % → 0 step (seed 002 Fig. 23/24), every 0.1 ms.
+#[derive(Debug)]
+struct Timing {
+    /// Opening: pilot's first motion (0.1 % of its stroke), pilot past Δ2, first main motion
+    /// (1 % of stroke), first reaching 95 % of the target.
+    pilot_moves: f64,
+    pilot_at_delta2: f64,
+    open_delay: f64,
+    open_95: f64,
+    overshoot: f64,
+    /// Pilot position while holding, as a fraction of its stroke.
+    hold_pilot: f64,
+    /// Closing: first motion back (1 % of stroke), then within 1 % of stroke of the centre.
+    close_delay: f64,
+    close_1: f64,
+}
+
+fn step_timing(v: PilotOperatedValve) -> Timing {
+    let t_close = 0.25;
+    let mut sys = Valve {
+        v,
+        u: 0.9,
+        ports: bench_ports(),
+    };
+    let mut x = v.rest(&bench_ports());
+    let mut solver = Rosenbrock::new(1e-6);
+    solver.h_max = 2.5e-4;
+    let mut t = 0.0;
+    let (x_max, target) = (v.main.x_max, 0.9 * v.main.x_max);
+    let mut tr = Vec::new();
+    for k in 1..=5000 {
+        if k == 2500 {
+            sys.u = 0.0;
+        }
+        solver
+            .integrate(&mut sys, &mut t, &mut x, k as f64 * 1e-4, &mut None)
+            .expect("integration");
+        tr.push((t, x[X_M], x[X_P]));
+    }
+    let first = |from: f64, f: &dyn Fn(f64) -> bool| {
+        tr.iter()
+            .find(|s| s.0 > from && f(s.1))
+            .map_or(f64::NAN, |s| s.0 - from)
+    };
+    let pilot_first =
+        |f: &dyn Fn(f64) -> bool| tr.iter().find(|s| f(s.2)).map_or(f64::NAN, |s| s.0);
+    let x_hold = tr.iter().find(|s| s.0 >= t_close - 1e-9).unwrap().1;
+    Timing {
+        pilot_moves: pilot_first(&|xp| xp > 1e-3 * v.pilot.x_max),
+        pilot_at_delta2: pilot_first(&|xp| xp > v.pilot.ports.delta2),
+        open_delay: first(0.0, &|xm| xm > 0.01 * x_max),
+        open_95: first(0.0, &|xm| xm > 0.95 * target),
+        overshoot: tr
+            .iter()
+            .filter(|s| s.0 < t_close)
+            .map(|s| s.1)
+            .fold(0.0, f64::max)
+            / target
+            - 1.0,
+        hold_pilot: tr.iter().find(|s| s.0 >= t_close - 1e-9).unwrap().2 / v.pilot.x_max,
+        close_delay: first(t_close, &|xm| xm < x_hold - 0.01 * x_max),
+        close_1: first(t_close, &|xm| xm.abs() < 0.01 * x_max),
+    }
+}
+
+#[test]
+fn c45_c46_c47_step_timing_of_the_pilot_operated_valve() {
+    // 0 → 90 % at t = 0, back to 0 at 0.25 s; 10 MPa supply, A and B connected.
+    let t = step_timing(PilotOperatedValve::default());
+    eprintln!("C45–C47: {t:.4?}");
+    let within = |got: f64, paper: f64, tol: f64| (got / paper - 1.0).abs() < tol;
+    // C45: delay 22 ms = 4 (force build-up) + 16 (pilot through the dead zone) + 2 (pressure
+    // rise); response 69 ms (here: 95 % of the target) with a small overshoot; ±20 %.
+    assert!(
+        within(t.open_delay, 22e-3, 0.2),
+        "opening delay {}",
+        t.open_delay
+    );
+    assert!(
+        within(t.open_95, 69e-3, 0.2),
+        "opening response {}",
+        t.open_95
+    );
+    assert!(
+        t.overshoot > -0.01 && t.overshoot < 0.05,
+        "overshoot {}",
+        t.overshoot
+    );
+    assert!(
+        within(t.pilot_moves, 4e-3, 0.3),
+        "pilot starts {}",
+        t.pilot_moves
+    );
+    assert!(within(t.pilot_at_delta2 - t.pilot_moves, 16e-3, 0.2));
+    assert!(t.open_delay > t.pilot_at_delta2 && t.open_delay - t.pilot_at_delta2 < 4e-3);
+    // C46: closing delay 5 ms, response 53 ms (here: back within 1 % of stroke); ±20 %.
+    assert!(
+        within(t.close_delay, 5e-3, 0.2),
+        "closing delay {}",
+        t.close_delay
+    );
+    assert!(
+        within(t.close_1, 53e-3, 0.2),
+        "closing response {}",
+        t.close_1
+    );
+    // C47: holding, the pilot sits at ≈ 50 % of its stroke (±5 %), inside the dead zone.
+    assert!((t.hold_pilot - 0.5).abs() < 0.05, "hold {}", t.hold_pilot);
 }

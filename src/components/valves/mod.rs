@@ -8,8 +8,9 @@
 //! - [`solenoid_valve`]: the physical single-stage valve of seed 000 §2.2–2.3: coil RL circuit,
 //!   one or two solenoids, centring springs, steady and transient flow forces, spool stops.
 //! - [`ehsv`]: the two-stage two-spool flapper-nozzle servovalve of seed 001.
-//! - [`pilot_operated`]: parts of seed 002's pilot-operated proportional valve: the PWM drive
-//!   and flux-linkage solenoid, the pilot's U-notch ports and springs, the control chambers.
+//! - [`pilot_operated`]: seed 002's pilot-operated proportional valve: the PWM drive and
+//!   flux-linkage solenoid, the pilot's U-notch ports and springs, the control chambers, and
+//!   the assembled valve with its position and current loops ([`pilot_operated::valve`]).
 //!
 //! # The interface for integration: [`ValveModel`]
 //!

@@ -196,52 +196,14 @@ impl SolenoidValve {
         s.force(i1, s.g0 - x) - s.force(i2, s.g0 + x)
     }
 
-    fn edges(&self, x: f64, p: &Ports) -> [Edge; 4] {
-        let (v, f) = (&self.stage, &self.flow_force);
-        let e = |w, opening, dp, dir, l_damp| Edge {
-            w,
-            opening,
-            dp,
-            dir,
-            l_damp,
-        };
-        [
-            e(v.w_a, x - v.overlap_pa, p.p_s - p.p_a, 1.0, f.l_pa),
-            e(v.w_a, -x - v.overlap_at, p.p_a - p.p_t, -1.0, f.l_at),
-            e(v.w_b, -x - v.overlap_pb, p.p_s - p.p_b, -1.0, f.l_pb),
-            e(v.w_b, x - v.overlap_bt, p.p_b - p.p_t, 1.0, f.l_bt),
-        ]
-    }
-
-    /// Steady flow force [N] along +x: each edge's jet momentum ρ|Q| V_j cos α with
-    /// V_j = C_vp √(2|Δp|/ρ) pushes towards closing that edge (2.4a); in the turbulent limit
-    /// 2 C_dp C_vp A Δp cos α with A = w √(s² + c_r²).
+    /// Steady flow force [N] along +x of this valve's edges ([`steady_flow_force`]).
     pub fn steady_flow_force(&self, x: f64, p: &Ports) -> f64 {
-        let (o, f) = (&self.stage.orifice, &self.flow_force);
-        self.edges(x, p)
-            .iter()
-            .map(|e| {
-                let (area, d_h) = self.stage.edge(e.w, e.opening);
-                let q = o.flow(area, d_h, e.dp).abs();
-                let v_jet = f.c_vel * (2.0 * e.dp.abs() / o.rho).sqrt();
-                -e.dir * o.rho * q * v_jet * f.jet_angle.cos()
-            })
-            .sum()
+        steady_flow_force(&self.stage, &self.flow_force, x, p)
     }
 
-    /// Transient flow-force damping coefficient C_tf [N·s/m], the force being −C_tf·ẋ: ρL dQ/dt
-    /// of each edge with dQ/dt = C_dp (dA/dx) √(2Δp/ρ) ẋ (2.6, 2.7a–b), dA/dx = w s/√(s² + c_r²)
-    /// of the area law (2.2a) so a closed edge adds nothing.
+    /// Transient flow-force damping [N·s/m] of this valve's edges ([`transient_damping`]).
     pub fn transient_damping(&self, x: f64, p: &Ports) -> f64 {
-        let (o, c_r) = (&self.stage.orifice, self.stage.c_r);
-        self.edges(x, p)
-            .iter()
-            .filter(|e| e.opening > 0.0)
-            .map(|e| {
-                let da_dx = e.w * e.opening / (e.opening.hypot(c_r));
-                o.cd * e.l_damp * da_dx * (2.0 * o.rho * e.dp.abs()).sqrt()
-            })
-            .sum()
+        transient_damping(&self.stage, &self.flow_force, x, p)
     }
 
     /// Net force on the spool [N] at currents i1, i2, position x, velocity v (2.12a with the
@@ -289,6 +251,54 @@ impl SolenoidValve {
         let stiffness = self.k_s + k_sf - s.k_m(i_bias);
         Some((2.0 / o.rho).sqrt() * o.cd * self.stage.w_a * s.k_f(i_bias) / (s.r_coil * stiffness))
     }
+}
+
+/// The four metering edges of `v` at spool position `x` (flow-force damping lengths from `f`).
+fn edges(v: &SpoolValve, f: &FlowForce, x: f64, p: &Ports) -> [Edge; 4] {
+    let e = |w, opening, dp, dir, l_damp| Edge {
+        w,
+        opening,
+        dp,
+        dir,
+        l_damp,
+    };
+    [
+        e(v.w_a, x - v.overlap_pa, p.p_s - p.p_a, 1.0, f.l_pa),
+        e(v.w_a, -x - v.overlap_at, p.p_a - p.p_t, -1.0, f.l_at),
+        e(v.w_b, -x - v.overlap_pb, p.p_s - p.p_b, -1.0, f.l_pb),
+        e(v.w_b, x - v.overlap_bt, p.p_b - p.p_t, 1.0, f.l_bt),
+    ]
+}
+
+/// Steady flow force [N] along +x on a four-edge spool: each edge's jet momentum ρ|Q| V_j cos α
+/// with V_j = C_vp √(2|Δp|/ρ) pushes towards closing that edge (2.4a); in the turbulent limit
+/// 2 C_dp C_vp A Δp cos α with A = w √(s² + c_r²).
+pub fn steady_flow_force(v: &SpoolValve, f: &FlowForce, x: f64, p: &Ports) -> f64 {
+    let o = &v.orifice;
+    edges(v, f, x, p)
+        .iter()
+        .map(|e| {
+            let (area, d_h) = v.edge(e.w, e.opening);
+            let q = o.flow(area, d_h, e.dp).abs();
+            let v_jet = f.c_vel * (2.0 * e.dp.abs() / o.rho).sqrt();
+            -e.dir * o.rho * q * v_jet * f.jet_angle.cos()
+        })
+        .sum()
+}
+
+/// Transient flow-force damping coefficient C_tf [N·s/m] of a four-edge spool, the force being
+/// −C_tf·ẋ: ρL dQ/dt of each edge with dQ/dt = C_dp (dA/dx) √(2Δp/ρ) ẋ (2.6, 2.7a–b),
+/// dA/dx = w s/√(s² + c_r²) of the area law (2.2a) so a closed edge adds nothing.
+pub fn transient_damping(v: &SpoolValve, f: &FlowForce, x: f64, p: &Ports) -> f64 {
+    let (o, c_r) = (&v.orifice, v.c_r);
+    edges(v, f, x, p)
+        .iter()
+        .filter(|e| e.opening > 0.0)
+        .map(|e| {
+            let da_dx = e.w * e.opening / (e.opening.hypot(c_r));
+            o.cd * e.l_damp * da_dx * (2.0 * o.rho * e.dp.abs()).sqrt()
+        })
+        .sum()
 }
 
 impl ValveModel<4> for SolenoidValve {

@@ -2,12 +2,14 @@
 //! Access 2018, DOI 10.1109/ACCESS.2018.2844164): the anti-unloading PWM drive (eq. 5–8)
 //! feeding the flux-linkage solenoid (9–24) as a hybrid sub-model, the pilot U-notch areas
 //! (29) and port schedule (30), the pilot spring (2), and the main stage's control chambers
-//! (33). The assembled valve (pilot and main spool with their controllers, timing claims
-//! C45–C47) is not built yet.
+//! (33); [`valve`] assembles them with the pilot and main spools and their controllers.
 //!
 //! Sign conventions: the pilot at +x_p feeds chamber A (P→A past the overlap Δ2) and keeps
 //! B→T open; chamber A drives the main spool to −x_m (seed 002 Fig. 12, pitfall 10).
 
+pub mod valve;
+
+use crate::components::chamber::Fluid;
 use std::f64::consts::PI;
 
 /// The anti-unloading drive of Fig. 3: supply U_s through FETs while the PWM is high, the
@@ -335,14 +337,17 @@ impl PilotSpring {
 }
 
 /// The main stage's two control chambers (33), with the sign of the spool's displacement
-/// term opposite in B (pitfall 11: A is compressed when B expands).
+/// term opposite in B (pitfall 11: A is compressed when B expands). Pressures are absolute;
+/// the free-air fraction of chamber.rs gives the cavitation floor when a chamber is emptied
+/// faster than its edges refill it.
 #[derive(Clone, Copy, Debug)]
 pub struct ControlChambers {
     /// Volumes V_a, V_b [m³] (seed 002: 1.02·10⁻⁵, 1.17·10⁻⁵).
     pub v_a: f64,
     pub v_b: f64,
-    /// Effective bulk modulus β_e [Pa] (seed 002: 1.0·10⁹).
-    pub beta: f64,
+    /// Effective bulk modulus of the air-free oil β_e [Pa] (seed 002: 1.0·10⁹) and the free-air
+    /// fraction at 1 bar [1].
+    pub fluid: Fluid,
     /// Leakage coefficient C_ep [m³/(s·Pa)] (seed 002: 1.11·10⁻¹³).
     pub c_ep: f64,
     /// Acting area A_v [m²] (seed 002: 6.16·10⁻⁴).
@@ -354,7 +359,10 @@ impl Default for ControlChambers {
         ControlChambers {
             v_a: 1.02e-5,
             v_b: 1.17e-5,
-            beta: 1.0e9,
+            fluid: Fluid {
+                beta: 1.0e9,
+                air_fraction: 1e-5,
+            },
             c_ep: 1.11e-13,
             a_v: 6.16e-4,
         }
@@ -362,21 +370,39 @@ impl Default for ControlChambers {
 }
 
 impl ControlChambers {
-    /// dP_a/dt, dP_b/dt [Pa/s] for pilot inflows q_a, q_b [m³/s] and main-spool velocity
-    /// v_m [m/s]: q_a = A_v ẋ_m + C_ep P_a + (V_a/β) Ṗ_a, q_b = −A_v ẋ_m + C_ep P_b + (V_b/β) Ṗ_b.
-    pub fn pressure_rates(&self, q_a: f64, q_b: f64, p_a: f64, p_b: f64, v_m: f64) -> (f64, f64) {
+    /// dP_a/dt, dP_b/dt [Pa/s] for pilot inflows q_a, q_b [m³/s], main-spool velocity v_m
+    /// [m/s] and leakage to the drain at `p_drain` [Pa]: q_a = A_v ẋ_m + C_ep (P_a − p_d) +
+    /// (V_a/β) Ṗ_a, q_b = −A_v ẋ_m + C_ep (P_b − p_d) + (V_b/β) Ṗ_b.
+    pub fn pressure_rates(
+        &self,
+        q_a: f64,
+        q_b: f64,
+        p_a: f64,
+        p_b: f64,
+        v_m: f64,
+        p_drain: f64,
+    ) -> (f64, f64) {
+        let f = &self.fluid;
         (
-            self.beta / self.v_a * (q_a - self.a_v * v_m - self.c_ep * p_a),
-            self.beta / self.v_b * (q_b + self.a_v * v_m - self.c_ep * p_b),
+            f.pressure_rate(
+                p_a,
+                self.v_a,
+                q_a - self.a_v * v_m - self.c_ep * (p_a - p_drain),
+            ),
+            f.pressure_rate(
+                p_b,
+                self.v_b,
+                q_b + self.a_v * v_m - self.c_ep * (p_b - p_drain),
+            ),
         )
     }
     /// Leakage decay time constants V/(β C_ep) [s] of A and B with the pilot closed.
     pub fn leak_time_constants(&self) -> (f64, f64) {
-        let t = |v: f64| v / (self.beta * self.c_ep);
+        let t = |v: f64| v / (self.fluid.beta * self.c_ep);
         (t(self.v_a), t(self.v_b))
     }
     /// Oil-spring stiffness on the main spool β A_v² (1/V_a + 1/V_b) [N/m].
     pub fn oil_stiffness(&self) -> f64 {
-        self.beta * self.a_v * self.a_v * (1.0 / self.v_a + 1.0 / self.v_b)
+        self.fluid.beta * self.a_v * self.a_v * (1.0 / self.v_a + 1.0 / self.v_b)
     }
 }

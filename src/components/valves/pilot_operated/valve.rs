@@ -1,0 +1,422 @@
+//! The assembled pilot-operated proportional valve of seed 002 (Fig. 2): two PWM-driven
+//! solenoids move the pilot spool (1, 2) against its springs, friction and flow force (31);
+//! the pilot's U-notch edges (29, 30) fill and vent the two control chambers (33); their
+//! pressure difference drives the main spool (3, 32) against its preloaded spring (4),
+//! friction and flow force; a PID on the main-spool position sets the solenoid current
+//! demand, a PI per solenoid sets its PWM duty at every period start.
+//!
+//! Orientation (flipped from the seed's Fig. 12, pitfall 10, so u > 0 opens P→A as in the
+//! rest of the family): solenoid a pushes the pilot to +x_p, which feeds chamber A past the
+//! overlap Δ2; chamber A pushes the main spool to +x_m, which opens P→A and B→T past Δm.
+//!
+//! Where the seed leaves it open (pitfalls 10–13, 17): the pilot force on the main spool is
+//! the signed (P_a − P_b)·A_v; the Coulomb frictions and the main spring's preload are smooth
+//! (tanh over `v_friction`, `x_preload`) rather than set-valued, so the preload band at
+//! x_m = 0 is a stiff spring the implicit integrator handles; the pilot's dynamic flow force
+//! is neglected as the seed does, the main stage's dynamic one too (its eq. 37 is
+//! dimensionally inconsistent as printed); the main steady flow force is the jet-momentum
+//! law of solenoid_valve.rs instead of the measured curve of Fig. 14 (data not in the text).
+//!
+//! States: λ_a, i_da, λ_b, i_db (drives), x_p, v_p (pilot), P_a, P_b (control chambers),
+//! x_m, v_m (main spool), ∫e_x (position PID), ∫e_ia, ∫e_ib (current PIs).
+
+use super::{ControlChambers, PilotPorts, PilotSpring, PwmSolenoid};
+use crate::components::orifice::Orifice;
+use crate::components::spool_dynamics::SpoolMode;
+use crate::components::spool_valve::{PortFlows, SpoolValve};
+use crate::components::valves::solenoid_valve::{steady_flow_force, FlowForce};
+use crate::components::valves::{main_stage_flows, Ports, ValveModel};
+
+pub const LAMBDA_A: usize = 0;
+pub const ID_A: usize = 1;
+pub const LAMBDA_B: usize = 2;
+pub const ID_B: usize = 3;
+pub const X_P: usize = 4;
+pub const V_P: usize = 5;
+pub const P_A: usize = 6;
+pub const P_B: usize = 7;
+pub const X_M: usize = 8;
+pub const V_M: usize = 9;
+pub const E_X: usize = 10;
+pub const E_IA: usize = 11;
+pub const E_IB: usize = 12;
+
+/// The pilot stage (1), (2), (25)–(31).
+#[derive(Clone, Copy, Debug)]
+pub struct PilotSpool {
+    /// Spool and armature mass m_p [kg].
+    pub mass: f64,
+    /// Viscous coefficient b_p [N·s/m].
+    pub b: f64,
+    /// Coulomb friction F_pf [N].
+    pub f_coulomb: f64,
+    pub spring: PilotSpring,
+    /// Stroke x_pmax [m] (2.0 mm from seed 002's percentages).
+    pub x_max: f64,
+    pub ports: PilotPorts,
+    /// Edges with C_tu = 0.7, λ_crit = 100 (seed 002 eq. 28).
+    pub orifice: Orifice,
+    /// Hydraulic diameter of an open notch [m] (taken as R_u).
+    pub d_h: f64,
+    /// Flow angle θ_k [rad].
+    pub jet_angle: f64,
+    /// Pilot supply (after the reducing valve), absolute [Pa].
+    pub p_supply: f64,
+}
+
+/// The main stage (3), (4), (32).
+#[derive(Clone, Copy, Debug)]
+pub struct MainSpool {
+    /// Moving mass M [kg].
+    pub mass: f64,
+    /// Viscous coefficient b_m [N·s/m].
+    pub b: f64,
+    /// Spring rate k_m [N/m] and preload F_mk0 [N].
+    pub k: f64,
+    pub f_preload: f64,
+    /// Friction F_mf [N].
+    pub f_friction: f64,
+    /// Stroke x_mmax [m].
+    pub x_max: f64,
+    /// The four main edges (overlap Δm = 0.75 mm, seed 002).
+    pub stage: SpoolValve,
+    pub flow_force: FlowForce,
+}
+
+/// The valve's electronics: PID on the main-spool position → current demand, PI per solenoid
+/// → PWM duty (seed 002: "gains adjusted based on the real valve", values not given).
+#[derive(Clone, Copy, Debug)]
+pub struct Control {
+    /// [A/m], [A/(m·s)], [A·s/m]
+    pub kp: f64,
+    pub ki: f64,
+    pub kd: f64,
+    /// Largest current demand [A].
+    pub i_max: f64,
+    /// [1/A], [1/(A·s)]
+    pub kp_i: f64,
+    pub ki_i: f64,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct PilotOperatedValve {
+    /// Solenoid a (pushes +x_p) and b (pushes −x_p).
+    pub drive_a: PwmSolenoid,
+    pub drive_b: PwmSolenoid,
+    pub pilot: PilotSpool,
+    pub chambers: ControlChambers,
+    pub main: MainSpool,
+    pub control: Control,
+    /// Velocity scale of the smoothed Coulomb frictions [m/s].
+    pub v_friction: f64,
+    /// Position scale of the smoothed main-spring preload [m].
+    pub x_preload: f64,
+    /// Stop modes of the pilot and the main spool.
+    pub mode: (SpoolMode, SpoolMode),
+}
+
+/// Stop events of one spool, the force at rest on the stop given by `force_at`.
+fn stop_events(
+    mode: SpoolMode,
+    x: f64,
+    x_max: f64,
+    force_at: impl Fn(f64) -> f64,
+    g: &mut dyn FnMut(f64),
+) {
+    match mode {
+        SpoolMode::Free => {
+            g(x - x_max);
+            g(-x_max - x);
+        }
+        SpoolMode::AtMax => g(-force_at(x_max)),
+        SpoolMode::AtMin => g(force_at(-x_max)),
+    }
+}
+
+fn stop_settle(
+    mode: SpoolMode,
+    x: &mut f64,
+    v: &mut f64,
+    x_max: f64,
+    force_at: impl Fn(f64) -> f64,
+) -> SpoolMode {
+    let mut mode = mode;
+    for _ in 0..3 {
+        let next = match mode {
+            SpoolMode::Free if *x >= x_max => SpoolMode::AtMax,
+            SpoolMode::Free if *x <= -x_max => SpoolMode::AtMin,
+            SpoolMode::AtMax if force_at(x_max) < 0.0 => SpoolMode::Free,
+            SpoolMode::AtMin if force_at(-x_max) > 0.0 => SpoolMode::Free,
+            _ => break,
+        };
+        match next {
+            SpoolMode::AtMax => (*x, *v) = (x_max, 0.0),
+            SpoolMode::AtMin => (*x, *v) = (-x_max, 0.0),
+            SpoolMode::Free => {}
+        }
+        mode = next;
+    }
+    mode
+}
+
+impl PilotOperatedValve {
+    /// Main-spool reference [m] for the command u.
+    pub fn reference(&self, u: f64) -> f64 {
+        u.clamp(-1.0, 1.0) * self.main.x_max
+    }
+
+    /// Current demands of solenoids a and b [A] (PID output split by sign) and the PID's
+    /// integrator rate [m] (held while the demand saturates outward).
+    pub fn current_demand(&self, u: f64, x: &[f64; 13]) -> (f64, f64, f64) {
+        let c = &self.control;
+        let e = self.reference(u) - x[X_M];
+        let raw = c.kp * e + c.ki * x[E_X] - c.kd * x[V_M];
+        let i = raw.clamp(-c.i_max, c.i_max);
+        let rate = if raw != i && raw * e > 0.0 { 0.0 } else { e };
+        (i.max(0.0), (-i).max(0.0), rate)
+    }
+
+    /// Duty of a solenoid's PI for demand `i_dem` and current `i` with integrator `z`, and the
+    /// integrator rate (held while the duty saturates).
+    fn duty(&self, i_dem: f64, i: f64, z: f64) -> (f64, f64) {
+        let c = &self.control;
+        let e = i_dem - i;
+        let raw = c.kp_i * e + c.ki_i * z;
+        let d = raw.clamp(0.0, 1.0);
+        (d, if raw != d && raw * e > 0.0 { 0.0 } else { e })
+    }
+
+    fn drives(&self, x: &[f64; 13]) -> ([f64; 2], [f64; 2]) {
+        ([x[LAMBDA_A], x[ID_A]], [x[LAMBDA_B], x[ID_B]])
+    }
+
+    /// Solenoid currents [A].
+    pub fn currents(&self, x: &[f64; 13]) -> (f64, f64) {
+        let (a, b) = self.drives(x);
+        (self.drive_a.current(&a), self.drive_b.current(&b))
+    }
+
+    /// Pilot flows into chambers A and B [m³/s] at pilot position x_p, draining to `p_t` [Pa]
+    /// (25, 28, 30).
+    pub fn pilot_flows(&self, x_p: f64, p_a: f64, p_b: f64, p_t: f64) -> (f64, f64) {
+        let pl = &self.pilot;
+        let a = pl.ports.areas(x_p);
+        let q = |area: f64, dp: f64| pl.orifice.flow(area, pl.d_h, dp);
+        let p_s = pl.p_supply;
+        (
+            q(a.pa, p_s - p_a) - q(a.at, p_a - p_t),
+            q(a.pb, p_s - p_b) - q(a.bt, p_b - p_t),
+        )
+    }
+
+    /// Pilot steady flow force [N] along +x_p (31): 2 C_q cos θ_k A_k |ΔP_k| per edge, closing
+    /// it (P–A and B–T open towards +x_p, A–T and P–B towards −x_p).
+    pub fn pilot_flow_force(&self, x_p: f64, p_a: f64, p_b: f64, p_t: f64) -> f64 {
+        let pl = &self.pilot;
+        let a = pl.ports.areas(x_p);
+        let p_s = pl.p_supply;
+        let k = 2.0 * pl.orifice.cd * pl.jet_angle.cos();
+        k * (-a.pa * (p_s - p_a).abs() + a.at * (p_a - p_t).abs() + a.pb * (p_s - p_b).abs()
+            - a.bt * (p_b - p_t).abs())
+    }
+
+    /// Net force on the pilot [N] (1).
+    fn pilot_force(&self, x: &[f64; 13], x_p: f64, v_p: f64, p_t: f64) -> f64 {
+        let (a, b) = self.drives(x);
+        let pl = &self.pilot;
+        let f_m = self.drive_a.coil.force(a[0], x_p) - self.drive_b.coil.force(b[0], -x_p);
+        f_m - pl.spring.force(x_p)
+            - pl.b * v_p
+            - pl.f_coulomb * (v_p / self.v_friction).tanh()
+            - self.pilot_flow_force(x_p, x[P_A], x[P_B], p_t)
+    }
+
+    /// Net force on the main spool [N] (3), (4), (32).
+    fn main_force(&self, x: &[f64; 13], x_m: f64, v_m: f64, p: &Ports) -> f64 {
+        let m = &self.main;
+        let f_hy = (x[P_A] - x[P_B]) * self.chambers.a_v;
+        let spring = m.k * x_m + m.f_preload * (x_m / self.x_preload).tanh();
+        f_hy - spring - m.b * v_m - m.f_friction * (v_m / self.v_friction).tanh()
+            + steady_flow_force(&m.stage, &m.flow_force, x_m, p)
+    }
+}
+
+impl Default for PilotOperatedValve {
+    /// Seed 002's given figures (Table 1, second half: Δ2, A_v, C_ep, V_a, V_b, β_e, Δm; the
+    /// PWM's 26 µs and 2 kHz; C_tu = 0.7, λ_crit = 100) with the rest chosen here and tuned by
+    /// hand so the 90 % step lands on the paper's timing (C45–C47): 30 g pilot on 2 × 8 kN/m
+    /// springs (one blocked beyond 1 mm), 1.5 N friction, 30 bar pilot supply; a 0.3 kg main
+    /// spool on 100 kN/m with a 100 N preload, 20 N friction, 1000 N·s/m damping, ±3 mm stroke,
+    /// 20 mm port widths; PID 1000 A/m, 4·10⁴ A/(m·s), 3 A·s/m; current PI 5 /A, 500 /(A·s).
+    fn default() -> Self {
+        let drive = PwmSolenoid::new(Default::default(), Default::default(), 0.0);
+        let oil = Orifice {
+            cd: 0.7,
+            lambda_crit: 100.0,
+            rho: 870.0,
+            nu: 4.6e-5,
+        };
+        let delta_m = 0.75e-3;
+        PilotOperatedValve {
+            drive_a: drive,
+            drive_b: drive,
+            pilot: PilotSpool {
+                mass: 0.03,
+                b: 20.0,
+                f_coulomb: 1.5,
+                spring: PilotSpring {
+                    k_p: 8e3,
+                    x0: 1e-3,
+                    f_pk0: 8.0,
+                },
+                x_max: 2.0e-3,
+                ports: PilotPorts::default(),
+                orifice: oil,
+                d_h: 0.5e-3,
+                jet_angle: 69f64.to_radians(),
+                p_supply: 31e5,
+            },
+            chambers: ControlChambers::default(),
+            main: MainSpool {
+                mass: 0.3,
+                b: 1000.0,
+                k: 100e3,
+                f_preload: 100.0,
+                f_friction: 20.0,
+                x_max: 3e-3,
+                stage: SpoolValve {
+                    w_a: 0.02,
+                    w_b: 0.02,
+                    overlap_pa: delta_m,
+                    overlap_at: delta_m,
+                    overlap_pb: delta_m,
+                    overlap_bt: delta_m,
+                    c_r: 5e-6,
+                    orifice: oil,
+                },
+                flow_force: FlowForce {
+                    c_vel: 0.98,
+                    jet_angle: 69f64.to_radians(),
+                    l_pa: 0.0,
+                    l_at: 0.0,
+                    l_pb: 0.0,
+                    l_bt: 0.0,
+                },
+            },
+            control: Control {
+                kp: 1000.0,
+                ki: 4e4,
+                kd: 3.0,
+                i_max: 2.2,
+                kp_i: 5.0,
+                ki_i: 500.0,
+            },
+            v_friction: 1e-3,
+            x_preload: 5e-6,
+            mode: (SpoolMode::Free, SpoolMode::Free),
+        }
+    }
+}
+
+impl ValveModel<13> for PilotOperatedValve {
+    type Mode = (SpoolMode, SpoolMode);
+    fn mode(&self) -> Self::Mode {
+        self.mode
+    }
+    fn rest(&self, p: &Ports) -> [f64; 13] {
+        let mut x = [0.0; 13];
+        (x[P_A], x[P_B]) = (p.p_t, p.p_t);
+        x
+    }
+    fn scale(&self) -> [f64; 13] {
+        let (xp, xm) = (self.pilot.x_max, self.main.x_max);
+        [
+            0.1, 0.1, 0.1, 0.1, xp, 0.1, 1e5, 1e5, xm, 0.1, 1e-4, 1e-3, 1e-3,
+        ]
+    }
+    fn rhs(&self, u: f64, p: &Ports, x: &[f64; 13], dx: &mut [f64; 13]) {
+        let (a, b) = self.drives(x);
+        let (mut da, mut db) = ([0.0; 2], [0.0; 2]);
+        self.drive_a.rhs(&a, &mut da);
+        self.drive_b.rhs(&b, &mut db);
+        [dx[LAMBDA_A], dx[ID_A]] = da;
+        [dx[LAMBDA_B], dx[ID_B]] = db;
+        (dx[X_P], dx[V_P]) = match self.mode.0 {
+            SpoolMode::Free => (
+                x[V_P],
+                self.pilot_force(x, x[X_P], x[V_P], p.p_t) / self.pilot.mass,
+            ),
+            _ => (0.0, 0.0),
+        };
+        let (q_a, q_b) = self.pilot_flows(x[X_P], x[P_A], x[P_B], p.p_t);
+        (dx[P_A], dx[P_B]) = self
+            .chambers
+            .pressure_rates(q_a, q_b, x[P_A], x[P_B], x[V_M], p.p_t);
+        (dx[X_M], dx[V_M]) = match self.mode.1 {
+            SpoolMode::Free => (
+                x[V_M],
+                self.main_force(x, x[X_M], x[V_M], p) / self.main.mass,
+            ),
+            _ => (0.0, 0.0),
+        };
+        let (i_a, i_b) = self.currents(x);
+        let (dem_a, dem_b, e_rate) = self.current_demand(u, x);
+        dx[E_X] = e_rate;
+        dx[E_IA] = self.duty(dem_a, i_a, x[E_IA]).1;
+        dx[E_IB] = self.duty(dem_b, i_b, x[E_IB]).1;
+    }
+    fn flows(&self, x: &[f64; 13], p: &Ports) -> PortFlows {
+        main_stage_flows(&self.main.stage, x[X_M], p)
+    }
+    fn events(&self, t: f64, _: f64, p: &Ports, x: &[f64; 13], g: &mut dyn FnMut(f64)) {
+        let (a, b) = self.drives(x);
+        self.drive_a.events(t, &a, g);
+        self.drive_b.events(t, &b, g);
+        stop_events(
+            self.mode.0,
+            x[X_P],
+            self.pilot.x_max,
+            |s| self.pilot_force(x, s, 0.0, p.p_t),
+            g,
+        );
+        stop_events(
+            self.mode.1,
+            x[X_M],
+            self.main.x_max,
+            |s| self.main_force(x, s, 0.0, p),
+            g,
+        );
+    }
+    fn settle(&mut self, t: f64, u: f64, p: &Ports, x: &mut [f64; 13]) -> bool {
+        let before = (self.mode, self.drive_a.phase, self.drive_b.phase);
+        // Duties are sampled when a PWM period begins (both drives share the clock).
+        if t >= self.drive_a.t_period + 1.0 / self.drive_a.pwm.f_p - 1e-12 {
+            let (i_a, i_b) = self.currents(x);
+            let (dem_a, dem_b, _) = self.current_demand(u, x);
+            self.drive_a.d_c = self.duty(dem_a, i_a, x[E_IA]).0;
+            self.drive_b.d_c = self.duty(dem_b, i_b, x[E_IB]).0;
+        }
+        let (mut a, mut b) = self.drives(x);
+        self.drive_a.settle(t, &mut a);
+        self.drive_b.settle(t, &mut b);
+        [x[LAMBDA_A], x[ID_A]] = a;
+        [x[LAMBDA_B], x[ID_B]] = b;
+        let me = *self;
+        let xs = *x;
+        let (mut xp, mut vp) = (x[X_P], x[V_P]);
+        self.mode.0 = stop_settle(self.mode.0, &mut xp, &mut vp, me.pilot.x_max, |s| {
+            me.pilot_force(&xs, s, 0.0, p.p_t)
+        });
+        (x[X_P], x[V_P]) = (xp, vp);
+        let xs = *x;
+        let (mut xm, mut vm) = (x[X_M], x[V_M]);
+        self.mode.1 = stop_settle(self.mode.1, &mut xm, &mut vm, me.main.x_max, |s| {
+            me.main_force(&xs, s, 0.0, p)
+        });
+        (x[X_M], x[V_M]) = (xm, vm);
+        (self.mode, self.drive_a.phase, self.drive_b.phase) != before
+    }
+    fn admissible(&self, x: &[f64; 13]) -> bool {
+        x.iter().all(|v| v.is_finite()) && x[P_A] > 0.0 && x[P_B] > 0.0
+    }
+}
