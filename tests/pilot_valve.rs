@@ -314,8 +314,10 @@ struct Timing {
     open_delay: f64,
     open_95: f64,
     overshoot: f64,
-    /// Pilot position while holding, as a fraction of its stroke.
+    /// Holding (0.1 s to the closing command): the pilot's mean position as a fraction of its
+    /// stroke, and the band the main spool hunts in as a fraction of its stroke.
     hold_pilot: f64,
+    hold_band: f64,
     /// Closing: first motion back (1 % of stroke), then within 1 % of stroke of the centre.
     close_delay: f64,
     close_1: f64,
@@ -350,6 +352,7 @@ fn step_timing(v: PilotOperatedValve) -> Timing {
     };
     let pilot_first =
         |f: &dyn Fn(f64) -> bool| tr.iter().find(|s| f(s.2)).map_or(f64::NAN, |s| s.0);
+    let hold: Vec<_> = tr.iter().filter(|s| s.0 > 0.1 && s.0 < t_close).collect();
     let x_hold = tr.iter().find(|s| s.0 >= t_close - 1e-9).unwrap().1;
     Timing {
         pilot_moves: pilot_first(&|xp| xp > 1e-3 * v.pilot.x_max),
@@ -363,7 +366,10 @@ fn step_timing(v: PilotOperatedValve) -> Timing {
             .fold(0.0, f64::max)
             / target
             - 1.0,
-        hold_pilot: tr.iter().find(|s| s.0 >= t_close - 1e-9).unwrap().2 / v.pilot.x_max,
+        hold_pilot: hold.iter().map(|s| s.2).sum::<f64>() / hold.len() as f64 / v.pilot.x_max,
+        hold_band: (hold.iter().map(|s| s.1).fold(f64::MIN, f64::max)
+            - hold.iter().map(|s| s.1).fold(f64::MAX, f64::min))
+            / x_max,
         close_delay: first(t_close, &|xm| xm < x_hold - 0.01 * x_max),
         close_1: first(t_close, &|xm| xm.abs() < 0.01 * x_max),
     }
@@ -410,6 +416,9 @@ fn c45_c46_c47_step_timing_of_the_pilot_operated_valve() {
         "closing response {}",
         t.close_1
     );
-    // C47: holding, the pilot sits at ≈ 50 % of its stroke (±5 %), inside the dead zone.
+    // C47: holding, the pilot sits at ≈ 50 % of its stroke (±5 %), inside the dead zone. It
+    // does so on average: the dead zone and the PID's integral make the hold a slow hunt (the
+    // main spool within a band of a few % of its stroke; the paper shows none).
     assert!((t.hold_pilot - 0.5).abs() < 0.05, "hold {}", t.hold_pilot);
+    assert!(t.hold_band < 0.05, "hunting band {}", t.hold_band);
 }
