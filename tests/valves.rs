@@ -1044,3 +1044,55 @@ fn solenoid_valve_large_steps_settle_statically_or_rest_on_a_stop() {
     run.advance(-1.0, 0.7);
     assert_eq!(run.bench.valve.mode(), SpoolMode::AtMin);
 }
+
+// ---------------------------------------------------------------- the common shape
+
+/// At rest with zero command on a centred bridge every member is in equilibrium, consistent
+/// with its mode, and passes no net flow into A or B (leakage only through P→T).
+fn rests_in_equilibrium<const M: usize, V: ValveModel<M>>(v: V, ports: Ports, name: &str) {
+    let x = v.rest(&ports);
+    let mut dx = [0.0; M];
+    v.rhs(0.0, &ports, &x, &mut dx);
+    let scale = v.scale();
+    for (i, (d, s)) in dx.iter().zip(scale).enumerate() {
+        // At most 1e-6 of the state's scale per millisecond.
+        assert!(d.abs() < 1e-3 * s, "{name}: state {i} rate {d}");
+    }
+    let mut worst = f64::NEG_INFINITY;
+    v.events(0.0, 0.0, &ports, &x, &mut |g| worst = worst.max(g));
+    assert!(worst <= 0.0, "{name}: event {worst} at rest");
+    let f = v.flows(&x, &ports);
+    assert!(f.q_a.abs() < 1e-12 && f.q_b.abs() < 1e-12, "{name}: {f:?}");
+    assert!(v.admissible(&x));
+}
+
+#[test]
+fn every_valve_rests_in_equilibrium_with_zero_command() {
+    let bridge = |p_s: f64, p_t: f64| Ports {
+        p_s,
+        p_t,
+        p_a: 0.5 * (p_s + p_t),
+        p_b: 0.5 * (p_s + p_t),
+    };
+    rests_in_equilibrium(
+        prop_valve(0.0, None, 3e-6),
+        bridge(210e5, 1e5),
+        "servovalve",
+    );
+    rests_in_equilibrium(
+        prop_valve(0.12, Some(0.01), 3e-6),
+        bridge(210e5, 1e5),
+        "proportional",
+    );
+    rests_in_equilibrium(
+        SolenoidValve::default(),
+        bridge(100e5, 1e5),
+        "solenoid valve",
+    );
+    rests_in_equilibrium(Ehsv::default(), bridge(P_S, 0.0), "EHSV");
+    rests_in_equilibrium(
+        servo_cylinder::components::valves::pilot_operated::valve::PilotOperatedValve::default(),
+        bridge(100e5, 1e5),
+        "pilot-operated valve",
+    );
+}
