@@ -2,10 +2,10 @@
 //! gives ↔ the geometry the servo model consumes ([`SpoolValve`] w_A, w_B, c_r and
 //! [`SpoolDynamics`] ω, ζ, x_max).
 //!
-//! Catalogue conventions (Moog 771/772/773 series catalogue, "rated flow at 35 bar per land",
-//! i.e. ΔP_N = 70 bar valve drop, and Q = Q_N √(ΔP/ΔP_N); Moog "Electrohydraulic valves… a
-//! technical look": the 90° phase frequency as the bandwidth figure, with the −3 dB
-//! amplitude frequency beside it):
+//! Catalogue conventions (Moog 771/772/773 series catalogue: rated flow at 35 bar per land,
+//! i.e. ΔP_N = 70 bar valve drop, and Q = Q_N √(ΔP/ΔP_N); Moog's valve-selection notes size
+//! a valve by the frequency of its 90° phase lag; datasheets give the −3 dB amplitude
+//! frequency beside it):
 //! - rated flow Q_N: the load flow into A at rated current (u = 1, spool at x_max) with the
 //!   rated valve drop ΔP_N shared by the two metering lands in series, i.e. ΔP_N/2 per land
 //!   (the B side passes w_B/w_A of it);

@@ -24,15 +24,17 @@
 //!
 //! States: θ [rad], θ̇ [rad/s], P_a, P_b [Pa], x_a [m], ẋ_a [m/s], x_b [m], ẋ_b [m/s].
 //!
-//! Default parameters (seed 001 gives only P_s = 75 bar and the 3 mA rated current): a small
-//! servovalve sized here, every figure inside the usual ranges of Merritt, Hydraulic Control
-//! Systems (1967) ch. 7–8 — nozzle Ø 0.5 mm at a 40 µm null gap, fixed restrictors sized so
-//! the null pressure is P_s/2 (d_o² = 4 d_n x_f0 at C_qo = C_qn, the usual design point of
-//! C26), C_q = 0.61 (seed 003's π/(π + 2)); a 10 mm flapper; flexure K_a = 4 N·m/rad against a
-//! magnetic K_m = 2 N·m/rad; J_a = 4·10⁻⁷ kg·m² and B_a = 7·10⁻⁴ N·m·s/rad (armature
-//! resonance 356 Hz, ζ ≈ 0.4); K_i = 2 N·m/A so the 3 mA rated current puts the flapper at a
-//! quarter of its gap; 0.5 cm³ pilot chambers; Ø 5 mm spools of 5 g on 2 × 50 kN/m springs,
-//! B_s = 20 N·s/m, 6 mm port widths, ±0.5 mm stops, jet angle 69°, damping length 10 mm.
+//! Default parameters (seed 001 gives only P_s = 75 bar and the 3 mA rated current; no
+//! datasheet gives a pilot's inner figures): a small servovalve sized here by design rules —
+//! nozzle Ø 0.5 mm at a 40 µm null gap (curtain area π d_n x_f0 below the nozzle area);
+//! fixed restrictors sized so the null pressure is P_s/2 (d_o² = 4 d_n x_f0 at C_qo = C_qn,
+//! from C26's formula), C_q = 0.61 (seed 003's π/(π + 2)); a 10 mm flapper; flexure
+//! K_a = 4 N·m/rad against a magnetic K_m = 2 N·m/rad (K_a > K_m, C29); J_a = 4·10⁻⁷ kg·m²
+//! and B_a = 1.25·10⁻³ N·m·s/rad (armature resonance 356 Hz, ζ ≈ 0.7); K_i = 2 N·m/A so the
+//! 3 mA rated current holds the flapper at a quarter of its gap; 0.5 cm³ pilot chambers;
+//! Ø 5 mm spools of 5 g on 2 × 50 kN/m springs, B_s = 20 N·s/m, 6 mm port widths (7.4 L/min
+//! at rated current on an unloaded actuator), ±0.5 mm stops, jet angle 69°, damping length
+//! 10 mm.
 
 use super::{bisect, Ports, ValveModel};
 use crate::components::orifice::Orifice;
