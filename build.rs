@@ -33,6 +33,9 @@ const UNITS: &[Unit] = &[
     ("s", [0, 0, 1, 0], None),
     ("W", [1, 2, -3, 0], None),
     ("N/m", [1, 0, -2, 0], None),
+    ("m/s2", [0, 1, -2, 0], None),
+    ("Pa/s", [1, -1, -3, 0], None),
+    ("m.s", [0, 1, 1, 0], None),
 ];
 
 /// An enumeration type: name and items (name, description), valued 1, 2, ...
@@ -53,6 +56,10 @@ struct Var {
     min: Option<(String, bool)>,
     max: Option<String>,
     description: String,
+    /// A continuous state (model exchange): its nominal value.
+    nominal: Option<String>,
+    /// A state derivative: the position of its state in `vars`.
+    derivative_of: Option<usize>,
 }
 
 fn fail(line: usize, msg: &str) -> ! {
@@ -99,6 +106,8 @@ fn main() {
     let mut keys = std::collections::BTreeMap::new();
     let mut vars: Vec<Var> = Vec::new();
     let mut enums: Vec<EnumType> = Vec::new();
+    // Event indicators: (name, description).
+    let mut indicators: Vec<(String, String)> = Vec::new();
     for (i, raw) in text.lines().enumerate() {
         let line = i + 1;
         let l = raw.trim();
@@ -121,6 +130,75 @@ fn main() {
             enums.push(EnumType {
                 name: name.trim().to_string(),
                 items,
+            });
+            continue;
+        }
+        if let Some(decl) = l.strip_prefix("indicator ") {
+            let (name, description) = decl
+                .split_once('|')
+                .unwrap_or_else(|| fail(line, "expected indicator name | description"));
+            indicators.push((name.trim().to_string(), description.trim().to_string()));
+            continue;
+        }
+        if let Some(decl) = l.strip_prefix("state ") {
+            let f: Vec<&str> = decl.split('|').map(str::trim).collect();
+            if f.len() != 6 {
+                fail(
+                    line,
+                    "expected state vr | name | unit | derivative unit | nominal | description",
+                );
+            }
+            let vr: usize = f[0]
+                .parse()
+                .unwrap_or_else(|_| fail(line, "bad value reference"));
+            let expected = vars.iter().filter(|v| v.enum_type.is_none()).count();
+            if vr != expected {
+                fail(
+                    line,
+                    &format!("state value reference {vr} out of order: expected {expected}"),
+                );
+            }
+            let name = f[1].to_string();
+            if vars.iter().any(|v| v.name == name) {
+                fail(line, &format!("duplicate variable name {name}"));
+            }
+            for unit in [f[2], f[3]] {
+                if !UNITS.iter().any(|u| u.0 == unit) {
+                    fail(
+                        line,
+                        &format!("unit {unit} is not declared in build.rs UNITS"),
+                    );
+                }
+            }
+            if number(line, "nominal", f[4]) <= 0.0 {
+                fail(line, "a nominal value must be positive");
+            }
+            let local = |vr, name, unit: &str, description| Var {
+                vr,
+                enum_type: None,
+                name,
+                causality: "local".into(),
+                variability: "continuous".into(),
+                unit: unit.into(),
+                start: None,
+                min: None,
+                max: None,
+                description,
+                nominal: None,
+                derivative_of: None,
+            };
+            vars.push(Var {
+                nominal: Some(f[4].to_string()),
+                ..local(vr, name.clone(), f[2], f[5].to_string())
+            });
+            vars.push(Var {
+                derivative_of: Some(vars.len() - 1),
+                ..local(
+                    vr + 1,
+                    format!("der({name})"),
+                    f[3],
+                    format!("time derivative of {name}"),
+                )
             });
             continue;
         }
@@ -202,6 +280,8 @@ fn main() {
                 min: None,
                 max: None,
                 description: format!("{}: {}", f[8], items.join("; ")),
+                nominal: None,
+                derivative_of: None,
             });
             continue;
         }
@@ -248,6 +328,8 @@ fn main() {
             min,
             max,
             description: f[8].to_string(),
+            nominal: None,
+            derivative_of: None,
         });
     }
     let key = |k: &str| {
@@ -288,11 +370,18 @@ fn main() {
     let _ = writeln!(x, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
     let _ = writeln!(
         x,
-        r#"<fmiModelDescription fmiVersion="2.0" modelName="{}" guid="{guid}" description="{}" generationTool="{} {}" variableNamingConvention="structured" numberOfEventIndicators="0">"#,
+        r#"<fmiModelDescription fmiVersion="2.0" modelName="{}" guid="{guid}" description="{}" generationTool="{} {}" variableNamingConvention="structured" numberOfEventIndicators="{}">"#,
         xml_escape(&model_name),
         xml_escape(&description),
         env!("CARGO_PKG_NAME"),
-        env!("CARGO_PKG_VERSION")
+        env!("CARGO_PKG_VERSION"),
+        indicators.len()
+    );
+    // One model behind both interfaces. The FMU never needs fmi2CompletedIntegratorStep (no
+    // delay buffers or dynamic state selection), so the master may skip it.
+    let _ = writeln!(
+        x,
+        r#"  <ModelExchange modelIdentifier="{model_id}" needsExecutionTool="false" completedIntegratorStepNotNeeded="true" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true"/>"#
     );
     let _ = writeln!(
         x,
@@ -335,7 +424,7 @@ fn main() {
     let _ = writeln!(x, "  <ModelVariables>");
     for v in &vars {
         let initial = match v.causality.as_str() {
-            "output" => r#" initial="calculated""#,
+            "output" | "local" => r#" initial="calculated""#,
             "parameter" => r#" initial="exact""#,
             _ => "",
         };
@@ -378,6 +467,13 @@ fn main() {
         if let Some(m) = &v.max {
             let _ = write!(attrs, r#" max="{m}""#);
         }
+        if let Some(n) = &v.nominal {
+            // A state the FMU projects at events (v = 0 at a stop, y = stroke, ...).
+            let _ = write!(attrs, r#" nominal="{n}" reinit="true""#);
+        }
+        if let Some(k) = v.derivative_of {
+            let _ = write!(attrs, r#" derivative="{}""#, k + 1);
+        }
         let _ = writeln!(x, "      <Real{attrs}/>\n    </ScalarVariable>");
     }
     let _ = writeln!(x, "  </ModelVariables>");
@@ -394,9 +490,27 @@ fn main() {
         let _ = writeln!(x, r#"      <Unknown index="{i}"/>"#);
     }
     let _ = writeln!(x, "    </Outputs>");
-    // In co-simulation the initial unknowns are the calculated outputs (no calculated parameters).
+    let derivatives: Vec<usize> = vars
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.derivative_of.is_some())
+        .map(|(i, _)| i + 1)
+        .collect();
+    let _ = writeln!(x, "    <Derivatives>");
+    for i in &derivatives {
+        let _ = writeln!(x, r#"      <Unknown index="{i}"/>"#);
+    }
+    let _ = writeln!(x, "    </Derivatives>");
+    // The initial unknowns: the calculated outputs, states and derivatives (no calculated
+    // parameters), in index order; no dependencies listed (they may depend on every start value).
+    let initial: Vec<usize> = vars
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| matches!(v.causality.as_str(), "output" | "local"))
+        .map(|(i, _)| i + 1)
+        .collect();
     let _ = writeln!(x, "    <InitialUnknowns>");
-    for i in &outputs {
+    for i in &initial {
         let _ = writeln!(x, r#"      <Unknown index="{i}"/>"#);
     }
     let _ = writeln!(x, "    </InitialUnknowns>");
@@ -434,6 +548,7 @@ fn main() {
         let causality = match v.causality.as_str() {
             "input" => "Causality::Input",
             "output" => "Causality::Output",
+            "local" => "Causality::Local",
             _ => "Causality::Parameter",
         };
         let variability = match v.variability.as_str() {
@@ -467,6 +582,10 @@ fn main() {
     );
     let _ = writeln!(r, "pub mod vr {{");
     for v in &reals {
+        let konst = match v.derivative_of {
+            Some(k) => format!("DER_{}", rust_const(&vars[k].name)),
+            None => rust_const(&v.name),
+        };
         let _ = writeln!(
             r,
             "    /// `{}` [{}]: {}",
@@ -474,12 +593,60 @@ fn main() {
             v.unit,
             v.description.replace('[', "(").replace(']', ")")
         );
+        let _ = writeln!(r, "    pub const {konst}: usize = {};", v.vr);
+    }
+    let _ = writeln!(r, "}}");
+    let states: Vec<(usize, &Var)> = vars
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.nominal.is_some())
+        .collect();
+    let _ = writeln!(
+        r,
+        "/// The continuous states (model exchange), in state-vector order."
+    );
+    let _ = writeln!(r, "pub const STATES: &[StateVariable] = &[");
+    for (k, v) in &states {
+        let der = vars
+            .iter()
+            .find(|d| d.derivative_of == Some(*k))
+            .map_or(0, |d| d.vr);
         let _ = writeln!(
             r,
-            "    pub const {}: usize = {};",
-            rust_const(&v.name),
-            v.vr
+            "    StateVariable {{ vr: {}, der_vr: {der}, name: {:?}, nominal: {:?} }},",
+            v.vr,
+            v.name,
+            number(0, "nominal", v.nominal.as_deref().unwrap_or("1"))
         );
+    }
+    let _ = writeln!(r, "];");
+    let _ = writeln!(r, "pub const N_STATES: usize = {};", states.len());
+    let _ = writeln!(r, "/// Positions in the state vector.");
+    let _ = writeln!(r, "pub mod state {{");
+    for (i, (_, v)) in states.iter().enumerate() {
+        let _ = writeln!(r, "    /// `{}`: {}", v.name, v.description);
+        let _ = writeln!(r, "    pub const {}: usize = {i};", rust_const(&v.name));
+    }
+    let _ = writeln!(r, "}}");
+    let _ = writeln!(
+        r,
+        "/// The event indicators (model exchange): (name, description), in order."
+    );
+    let _ = writeln!(r, "pub const EVENT_INDICATORS: &[(&str, &str)] = &[");
+    for (n, d) in &indicators {
+        let _ = writeln!(r, "    ({n:?}, {d:?}),");
+    }
+    let _ = writeln!(r, "];");
+    let _ = writeln!(
+        r,
+        "pub const N_EVENT_INDICATORS: usize = {};",
+        indicators.len()
+    );
+    let _ = writeln!(r, "/// Positions in the event-indicator vector.");
+    let _ = writeln!(r, "pub mod indicator {{");
+    for (i, (n, d)) in indicators.iter().enumerate() {
+        let _ = writeln!(r, "    /// `{n}`: {d}");
+        let _ = writeln!(r, "    pub const {}: usize = {i};", rust_const(n));
     }
     let _ = writeln!(r, "}}");
     let _ = writeln!(r, "/// Enumeration parameters (Integer value references).");

@@ -84,10 +84,10 @@ pub fn saturate_with_anti_windup(raw: f64, limit: f64, e: f64, integrating: bool
 }
 
 impl Pid {
-    /// (u, d∫e/dt): command u = clip(V_f + V_b, ±1) with the integrator held while saturated.
-    pub fn command(&self, v_f: f64, e: f64, e_int: f64, e_dot: f64) -> (f64, f64) {
-        let raw = v_f + self.kp * e + self.ki * e_int + self.kd * e_dot;
-        saturate_with_anti_windup(raw, 1.0, e, self.ki != 0.0)
+    /// The unsaturated command V_f + V_b [1]; the model clips it to ±1 with
+    /// [`saturate_with_anti_windup`] (and watches the limit as an event indicator).
+    pub fn raw(&self, v_f: f64, e: f64, e_int: f64, e_dot: f64) -> f64 {
+        v_f + self.kp * e + self.ki * e_int + self.kd * e_dot
     }
 }
 

@@ -1,4 +1,5 @@
-//! The FMI 2.0 C ABI: the 34 common and co-simulation functions. The only module with
+//! The FMI 2.0 C ABI: the 34 common and co-simulation functions and the 10 of model
+//! exchange. The only module with
 //! `unsafe`. Every function body runs inside [`guard`] or [`with_instance`]: pointers are
 //! checked, panics are caught and turned into fmi2Error, and the instance's state-mask checks
 //! and logging live in `instance.rs`.
@@ -6,8 +7,8 @@
 use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use super::instance::{allowed, Instance, Phase};
-use super::Status;
+use super::instance::{allowed, EventInfo, Instance, Phase};
+use super::{Interface, Status};
 use crate::ExportedModel as M;
 
 pub type Component = *mut c_void;
@@ -32,6 +33,7 @@ pub struct CallbackFunctions {
 
 const COMPONENT_MAGIC: u64 = 0x5345_5256_4f43_594c;
 const STATE_MAGIC: u64 = 0x5345_5256_4f53_5441;
+const FMI2_MODEL_EXCHANGE: c_int = 0;
 const FMI2_COSIMULATION: c_int = 1;
 const FMI2_DO_STEP_STATUS: c_int = 0;
 const FMI2_LAST_SUCCESSFUL_TIME: c_int = 2;
@@ -147,6 +149,12 @@ fn null_arg(inst: &Instance<M>, function: &str, what: &str) -> Status {
 
 /// The `non_null!` guard: binds a slice or returns fmi2Error with a log line.
 macro_rules! non_null {
+    ($inst:expr, $f:expr, $name:literal, count $kind:ident($p:expr, $n:expr), $count:literal) => {
+        match $kind($p, $n) {
+            Some(s) => s,
+            None => return null_arg($inst, $f, concat!($name, " with ", $count, " > 0")),
+        }
+    };
     ($inst:expr, $f:literal, $name:literal, slice($p:expr, $n:expr)) => {
         match slice($p, $n) {
             Some(s) => s,
@@ -213,16 +221,26 @@ pub unsafe extern "C" fn fmi2Instantiate(
             say(&raw, "fmi2Instantiate: instanceName is NULL or not UTF-8");
             return std::ptr::null_mut();
         };
-        if fmu_type != FMI2_COSIMULATION {
-            say(&raw, &format!("fmi2Instantiate: fmuType {fmu_type} requested; this FMU implements co-simulation only (fmi2CoSimulation = 1)"));
-            return std::ptr::null_mut();
-        }
+        let interface = match fmu_type {
+            FMI2_MODEL_EXCHANGE => Interface::ModelExchange,
+            FMI2_COSIMULATION => Interface::CoSimulation,
+            _ => {
+                say(&raw, &format!("fmi2Instantiate: fmuType {fmu_type} is neither fmi2ModelExchange (0) nor fmi2CoSimulation (1)"));
+                return std::ptr::null_mut();
+            }
+        };
         let Some(guid) = opt_str(guid) else {
             say(&raw, "fmi2Instantiate: fmuGUID is NULL");
             return std::ptr::null_mut();
         };
         let sink = raw.map(|r| Box::new(move |s: Status, c: &str, m: &str| r.call(s, c, m)) as _);
-        match Instance::<M>::new(guid, opt_str(resource_location), sink, logging_on != 0) {
+        match Instance::<M>::new(
+            interface,
+            guid,
+            opt_str(resource_location),
+            sink,
+            logging_on != 0,
+        ) {
             Ok(inst) => Box::into_raw(Box::new(ComponentBox {
                 magic: COMPONENT_MAGIC,
                 inst,
@@ -427,14 +445,14 @@ no_variables_of_kind!(
     fmi2SetBoolean,
     "fmi2SetBoolean",
     "Boolean",
-    allowed::SET,
+    allowed::SET_DISCRETE,
     *const Boolean
 );
 no_variables_of_kind!(
     fmi2SetString,
     "fmi2SetString",
     "String",
-    allowed::SET,
+    allowed::SET_DISCRETE,
     *const FmiString
 );
 
@@ -610,20 +628,25 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     })
 }
 
+/// # Safety
+/// C ABI: `unknown` and `dv_unknown` hold `nu` elements, `known` and `dv_known` `nk`.
 #[no_mangle]
-pub extern "C" fn fmi2GetDirectionalDerivative(
+pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     c: Component,
-    _unknown: *const ValueReference,
-    _nu: usize,
-    _known: *const ValueReference,
-    _nk: usize,
-    _dv_known: *const f64,
-    _dv_unknown: *mut f64,
+    unknown: *const ValueReference,
+    nu: usize,
+    known: *const ValueReference,
+    nk: usize,
+    dv_known: *const f64,
+    dv_unknown: *mut f64,
 ) -> c_int {
     with_instance(c, |inst| {
-        inst.error(
-            "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative = false)",
-        )
+        let f = "fmi2GetDirectionalDerivative";
+        let unknowns = non_null!(inst, f, "vUnknown_ref", count slice(unknown, nu), "nUnknown");
+        let knowns = non_null!(inst, f, "vKnown_ref", count slice(known, nk), "nKnown");
+        let seed = non_null!(inst, f, "dvKnown", count slice(dv_known, nk), "nKnown");
+        let out = non_null!(inst, f, "dvUnknown", count slice_mut(dv_unknown, nu), "nUnknown");
+        inst.get_directional_derivative(unknowns, knowns, seed, out)
     })
 }
 
@@ -697,7 +720,7 @@ pub extern "C" fn fmi2CancelStep(c: Component) -> c_int {
 
 /// Reads a status kind into `value`, or explains why not.
 fn status_query<T>(inst: &Instance<M>, function: &str, value: *mut T, answer: Option<T>) -> Status {
-    if let Err(s) = inst.check_phase(function, allowed::STATUS) {
+    if let Err(s) = inst.check_cs(function, allowed::STATUS) {
         return s;
     }
     if value.is_null() {
@@ -755,5 +778,156 @@ pub extern "C" fn fmi2GetBooleanStatus(c: Component, kind: c_int, value: *mut Bo
 pub extern "C" fn fmi2GetStringStatus(c: Component, _kind: c_int, value: *mut FmiString) -> c_int {
     with_instance(c, |inst| {
         status_query(inst, "fmi2GetStringStatus", value, None)
+    })
+}
+
+// Model exchange (FMI 2.0 §3.2): the master integrates; see instance/model_exchange.rs.
+
+#[no_mangle]
+pub extern "C" fn fmi2EnterEventMode(c: Component) -> c_int {
+    with_instance(c, |inst| inst.enter_event_mode())
+}
+
+/// Writes fmi2EventInfo.
+#[repr(C)]
+pub struct CEventInfo {
+    pub new_discrete_states_needed: Boolean,
+    pub terminate_simulation: Boolean,
+    pub nominals_of_continuous_states_changed: Boolean,
+    pub values_of_continuous_states_changed: Boolean,
+    pub next_event_time_defined: Boolean,
+    pub next_event_time: f64,
+}
+
+impl From<EventInfo> for CEventInfo {
+    fn from(e: EventInfo) -> Self {
+        CEventInfo {
+            new_discrete_states_needed: e.new_discrete_states_needed as Boolean,
+            terminate_simulation: e.terminate_simulation as Boolean,
+            nominals_of_continuous_states_changed: e.nominals_of_continuous_states_changed
+                as Boolean,
+            values_of_continuous_states_changed: e.values_of_continuous_states_changed as Boolean,
+            next_event_time_defined: e.next_event_time_defined as Boolean,
+            next_event_time: e.next_event_time,
+        }
+    }
+}
+
+/// # Safety
+/// C ABI: `info` points to an fmi2EventInfo.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2NewDiscreteStates(c: Component, info: *mut CEventInfo) -> c_int {
+    with_instance(c, |inst| {
+        if info.is_null() {
+            return null_arg(inst, "fmi2NewDiscreteStates", "fmi2EventInfo");
+        }
+        match inst.new_discrete_states() {
+            Ok(e) => {
+                // SAFETY: non-null out pointer to the master's struct.
+                unsafe { *info = e.into() };
+                Status::Ok
+            }
+            Err(s) => s,
+        }
+    })
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2EnterContinuousTimeMode(c: Component) -> c_int {
+    with_instance(c, |inst| inst.enter_continuous_time_mode())
+}
+
+/// # Safety
+/// C ABI: `enter_event_mode` and `terminate` point to fmi2Booleans.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2CompletedIntegratorStep(
+    c: Component,
+    _no_set_prior: Boolean,
+    enter_event_mode: *mut Boolean,
+    terminate: *mut Boolean,
+) -> c_int {
+    with_instance(c, |inst| {
+        let f = "fmi2CompletedIntegratorStep";
+        if enter_event_mode.is_null() {
+            return null_arg(inst, f, "enterEventMode");
+        }
+        if terminate.is_null() {
+            return null_arg(inst, f, "terminateSimulation");
+        }
+        match inst.completed_integrator_step() {
+            Ok((event, stop)) => {
+                // SAFETY: both out pointers checked non-null above.
+                unsafe {
+                    *enter_event_mode = event as Boolean;
+                    *terminate = stop as Boolean;
+                }
+                Status::Ok
+            }
+            Err(s) => s,
+        }
+    })
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2SetTime(c: Component, time: f64) -> c_int {
+    with_instance(c, |inst| inst.set_time(time))
+}
+
+/// # Safety
+/// C ABI: `x` holds `nx` elements.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetContinuousStates(c: Component, x: *const f64, nx: usize) -> c_int {
+    with_instance(c, |inst| {
+        let f = "fmi2SetContinuousStates";
+        let x = non_null!(inst, f, "x", count slice(x, nx), "nx");
+        inst.set_continuous_states(x)
+    })
+}
+
+/// # Safety
+/// C ABI: `dx` holds `nx` elements.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetDerivatives(c: Component, dx: *mut f64, nx: usize) -> c_int {
+    with_instance(c, |inst| {
+        let f = "fmi2GetDerivatives";
+        let dx = non_null!(inst, f, "derivatives", count slice_mut(dx, nx), "nx");
+        inst.get_derivatives(dx)
+    })
+}
+
+/// # Safety
+/// C ABI: `z` holds `ni` elements.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetEventIndicators(c: Component, z: *mut f64, ni: usize) -> c_int {
+    with_instance(c, |inst| {
+        let f = "fmi2GetEventIndicators";
+        let z = non_null!(inst, f, "eventIndicators", count slice_mut(z, ni), "ni");
+        inst.get_event_indicators(z)
+    })
+}
+
+/// # Safety
+/// C ABI: `x` holds `nx` elements.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetContinuousStates(c: Component, x: *mut f64, nx: usize) -> c_int {
+    with_instance(c, |inst| {
+        let f = "fmi2GetContinuousStates";
+        let x = non_null!(inst, f, "x", count slice_mut(x, nx), "nx");
+        inst.get_continuous_states(x)
+    })
+}
+
+/// # Safety
+/// C ABI: `x_nominal` holds `nx` elements.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(
+    c: Component,
+    x_nominal: *mut f64,
+    nx: usize,
+) -> c_int {
+    with_instance(c, |inst| {
+        let f = "fmi2GetNominalsOfContinuousStates";
+        let n = non_null!(inst, f, "x_nominal", count slice_mut(x_nominal, nx), "nx");
+        inst.get_nominals(n)
     })
 }

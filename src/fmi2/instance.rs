@@ -1,10 +1,16 @@
-//! One FMU instance: the FMI 2.0 co-simulation state machine, variable access by value
-//! reference, logging and FMU state, for any [`Model`]. Safe code only; `ffi.rs` calls in.
+//! One FMU instance: the FMI 2.0 state machines of co-simulation and model exchange, variable
+//! access by value reference, logging and FMU state, for any [`Model`]. Safe code only;
+//! `ffi.rs` calls in. The model-exchange functions are in `model_exchange.rs`.
+
+mod model_exchange;
+
+pub use model_exchange::EventInfo;
 
 use super::state_blob::{Reader, Writer};
-use super::{Causality, Model, Status, StepFailure, Variability, LOG_CATEGORIES};
+use super::{Causality, Interface, Model, Status, StepFailure, Variability, LOG_CATEGORIES};
 
-/// The states of the FMI 2.0 co-simulation state machine, as bits for call masks.
+/// The states of the FMI 2.0 state machines (co-simulation: StepComplete, StepFailed; model
+/// exchange: EventMode, ContinuousTimeMode; the rest common), as bits for call masks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u8)]
 pub enum Phase {
@@ -14,9 +20,22 @@ pub enum Phase {
     StepFailed = 8,
     Terminated = 16,
     Error = 32,
+    EventMode = 64,
+    ContinuousTimeMode = 128,
 }
 
 impl Phase {
+    /// False for the phases of the other interface's state machine.
+    fn belongs_to(self, interface: Interface) -> bool {
+        match self {
+            Phase::StepComplete | Phase::StepFailed => interface == Interface::CoSimulation,
+            Phase::EventMode | Phase::ContinuousTimeMode => {
+                interface == Interface::ModelExchange
+            }
+            _ => true,
+        }
+    }
+
     fn from_u8(v: u8) -> Option<Phase> {
         [
             Phase::Instantiated,
@@ -25,13 +44,17 @@ impl Phase {
             Phase::StepFailed,
             Phase::Terminated,
             Phase::Error,
+            Phase::EventMode,
+            Phase::ContinuousTimeMode,
         ]
         .into_iter()
         .find(|p| *p as u8 == v)
     }
 }
 
-/// Masks of the phases in which each group of functions may be called (FMI 2.0 §4.2.4).
+/// Masks of the phases in which each group of functions may be called (FMI 2.0 §4.2.4 for
+/// co-simulation, the table of §3.2.3 for model exchange). A phase of one interface never
+/// occurs in an instance of the other, so the common masks list both.
 pub mod allowed {
     use super::Phase::*;
     const fn m(p: super::Phase) -> u8 {
@@ -41,13 +64,39 @@ pub mod allowed {
     pub const SETUP: u8 = m(Instantiated);
     pub const ENTER_INIT: u8 = m(Instantiated);
     pub const EXIT_INIT: u8 = m(InitializationMode);
-    pub const SET: u8 = m(Instantiated) | m(InitializationMode) | m(StepComplete);
-    pub const GET: u8 =
-        m(InitializationMode) | m(StepComplete) | m(StepFailed) | m(Terminated) | m(Error);
+    /// fmi2SetReal: in continuous time only continuous inputs (the parameters are fixed).
+    pub const SET: u8 = SET_DISCRETE | m(ContinuousTimeMode);
+    /// fmi2SetInteger/Boolean/String: discrete values change at events only.
+    pub const SET_DISCRETE: u8 =
+        m(Instantiated) | m(InitializationMode) | m(StepComplete) | m(EventMode);
+    pub const GET: u8 = m(InitializationMode)
+        | m(StepComplete)
+        | m(StepFailed)
+        | m(EventMode)
+        | m(ContinuousTimeMode)
+        | m(Terminated)
+        | m(Error);
     pub const STATE: u8 = m(Instantiated) | GET;
     pub const DO_STEP: u8 = m(StepComplete);
-    pub const TERMINATE: u8 = m(StepComplete) | m(StepFailed);
+    pub const TERMINATE: u8 =
+        m(StepComplete) | m(StepFailed) | m(EventMode) | m(ContinuousTimeMode);
     pub const STATUS: u8 = m(StepComplete) | m(StepFailed) | m(Terminated) | m(Error);
+    /// Co-simulation's fmi2SetRealInputDerivatives.
+    pub const SET_INPUT_DERIVATIVES: u8 = m(Instantiated) | m(InitializationMode) | m(StepComplete);
+    // Model exchange.
+    pub const SET_TIME: u8 = m(EventMode) | m(ContinuousTimeMode);
+    pub const SET_STATES: u8 = m(ContinuousTimeMode);
+    pub const ENTER_EVENT_MODE: u8 = m(EventMode) | m(ContinuousTimeMode);
+    pub const NEW_DISCRETE_STATES: u8 = m(EventMode);
+    pub const ENTER_CONTINUOUS_TIME: u8 = m(EventMode);
+    pub const COMPLETED_STEP: u8 = m(ContinuousTimeMode);
+    /// fmi2GetContinuousStates, fmi2GetEventIndicators.
+    pub const GET_STATES: u8 =
+        m(InitializationMode) | m(EventMode) | m(ContinuousTimeMode) | m(Terminated) | m(Error);
+    pub const GET_DERIVATIVES: u8 =
+        m(EventMode) | m(ContinuousTimeMode) | m(Terminated) | m(Error);
+    pub const GET_NOMINALS: u8 = m(Instantiated) | GET_DERIVATIVES;
+    pub const DIRECTIONAL_DERIVATIVE: u8 = GET_STATES;
 }
 
 /// Receives every log line: (status, category, message).
@@ -69,6 +118,8 @@ pub struct Snapshot<M> {
 }
 
 pub struct Instance<M: Model> {
+    /// The interface this instance was instantiated for.
+    pub interface: Interface,
     log_sink: Option<LogSink>,
     logging_on: bool,
     /// Per category of [`LOG_CATEGORIES`]: enabled by fmi2SetDebugLogging.
@@ -143,6 +194,7 @@ pub fn decode_file_uri(uri: &str) -> Option<String> {
 impl<M: Model> Instance<M> {
     /// fmi2Instantiate's checks: the token must be this model's.
     pub fn new(
+        interface: Interface,
         token: &str,
         resource_uri: Option<&str>,
         log_sink: Option<LogSink>,
@@ -158,6 +210,7 @@ impl<M: Model> Instance<M> {
             ));
         }
         let inst = Instance {
+            interface,
             log_sink,
             logging_on,
             categories: vec![true; LOG_CATEGORIES.len()],
@@ -216,6 +269,27 @@ impl<M: Model> Instance<M> {
             )));
         }
         Ok(())
+    }
+
+    /// The check of a function of one interface: refused on an instance of the other.
+    pub fn check_interface(
+        &self,
+        function: &str,
+        interface: Interface,
+        mask: u8,
+    ) -> Result<(), Status> {
+        if self.interface != interface {
+            return Err(self.error(&format!(
+                "{function}: illegal call: a {interface:?} function, and this instance was instantiated for {:?}",
+                self.interface
+            )));
+        }
+        self.check_phase(function, mask)
+    }
+
+    /// [`check_interface`](Self::check_interface) for co-simulation.
+    pub fn check_cs(&self, function: &str, mask: u8) -> Result<(), Status> {
+        self.check_interface(function, Interface::CoSimulation, mask)
     }
 
     pub fn set_debug_logging(&mut self, on: bool, categories: &[String]) -> Status {
@@ -299,7 +373,11 @@ impl<M: Model> Instance<M> {
                 self.outputs_stale = false;
                 self.time = self.start_time;
                 self.terminated = false;
-                self.phase = Phase::StepComplete;
+                // Model exchange starts with the initial event iteration.
+                self.phase = match self.interface {
+                    Interface::CoSimulation => Phase::StepComplete,
+                    Interface::ModelExchange => Phase::EventMode,
+                };
                 Status::Ok
             }
             // Stay in initialization mode: the master may correct the parameters and retry.
@@ -340,7 +418,7 @@ impl<M: Model> Instance<M> {
         if let Err(s) = self.check_phase("fmi2GetReal", allowed::GET) {
             return s;
         }
-        if self.outputs_stale && vrs.iter().any(|&vr| self.is_output(vr)) {
+        if self.outputs_stale && vrs.iter().any(|&vr| self.is_calculated(vr)) {
             if let Err(e) = self.refresh_outputs() {
                 return self.error(&format!("fmi2GetReal: outputs cannot be computed: {e}"));
             }
@@ -361,10 +439,11 @@ impl<M: Model> Instance<M> {
         Status::Ok
     }
 
-    fn is_output(&self, vr: u32) -> bool {
+    /// Outputs and the local states and derivatives: computed by the model.
+    fn is_calculated(&self, vr: u32) -> bool {
         M::VARIABLES
             .get(vr as usize)
-            .is_some_and(|v| v.causality == Causality::Output)
+            .is_some_and(|v| matches!(v.causality, Causality::Output | Causality::Local))
     }
 
     /// All values are checked before any is applied: a refused call changes nothing.
@@ -378,13 +457,15 @@ impl<M: Model> Instance<M> {
                 return self.unknown_vr("fmi2SetReal", "Real", vr);
             };
             let settable = match var.causality {
-                Causality::Output => false,
+                Causality::Output | Causality::Local => false,
                 Causality::Input => true,
                 Causality::Parameter => initializing || var.variability == Variability::Tunable,
             };
             if !settable {
                 let why = if var.causality == Causality::Output {
                     "it is an output".to_string()
+                } else if var.causality == Causality::Local {
+                    "it is a calculated state or derivative (model exchange sets states with fmi2SetContinuousStates)".to_string()
                 } else {
                     format!(
                         "it is a fixed parameter and the instance is in state {:?}",
@@ -446,7 +527,7 @@ impl<M: Model> Instance<M> {
 
     /// Enumeration parameters are structural: settable before initialization ends only.
     pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Status {
-        if let Err(s) = self.check_phase("fmi2SetInteger", allowed::SET) {
+        if let Err(s) = self.check_phase("fmi2SetInteger", allowed::SET_DISCRETE) {
             return s;
         }
         let initializing = matches!(self.phase, Phase::Instantiated | Phase::InitializationMode);
@@ -486,7 +567,7 @@ impl<M: Model> Instance<M> {
     /// fmi2SetRealInputDerivatives: first-order derivatives of inputs for the next steps.
     pub fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> Status {
         let f = "fmi2SetRealInputDerivatives";
-        if let Err(s) = self.check_phase(f, allowed::SET) {
+        if let Err(s) = self.check_cs(f, allowed::SET_INPUT_DERIVATIVES) {
             return s;
         }
         for ((&vr, &order), &value) in vrs.iter().zip(orders).zip(values) {
@@ -523,7 +604,7 @@ impl<M: Model> Instance<M> {
         values: &mut [f64],
     ) -> Status {
         let f = "fmi2GetRealOutputDerivatives";
-        if let Err(s) = self.check_phase(f, allowed::STATUS) {
+        if let Err(s) = self.check_cs(f, allowed::STATUS) {
             return s;
         }
         for (&vr, &order) in vrs.iter().zip(orders) {
@@ -551,8 +632,13 @@ impl<M: Model> Instance<M> {
         Status::Ok
     }
 
+    /// True when mode switches are worth describing: someone listens to logEvents.
+    fn wants_events(&self) -> bool {
+        self.log_sink.is_some() && self.logging_on && self.category_on("logEvents")
+    }
+
     pub fn do_step(&mut self, t: f64, h: f64) -> Status {
-        if let Err(s) = self.check_phase("fmi2DoStep", allowed::DO_STEP) {
+        if let Err(s) = self.check_cs("fmi2DoStep", allowed::DO_STEP) {
             return s;
         }
         if !(h.is_finite() && h > 0.0) {
@@ -580,12 +666,9 @@ impl<M: Model> Instance<M> {
                 ));
             }
         }
+        let want_events = self.wants_events();
         let Some(model) = self.model.as_mut() else {
             return self.error("fmi2DoStep: no model (internal error)");
-        };
-        let want_events = self.log_sink.is_some() && self.logging_on && {
-            let i = LOG_CATEGORIES.iter().position(|c| c.0 == "logEvents");
-            i.is_none_or(|i| self.categories[i])
         };
         let mut lines: Vec<String> = Vec::new();
         let mut sink = |te: f64, what: &str| lines.push(format!("t = {te:.9} s: {what}"));
@@ -682,10 +765,10 @@ impl<M: Model> Instance<M> {
             return Err("state blob holds a non-finite input derivative".into());
         }
         for (var, &value) in M::VARIABLES.iter().zip(&reals) {
-            if var.causality == Causality::Output {
+            if matches!(var.causality, Causality::Output | Causality::Local) {
                 if !value.is_finite() {
                     return Err(format!(
-                        "state blob: output {} = {value} is not finite",
+                        "state blob: calculated variable {} = {value} is not finite",
                         var.name
                     ));
                 }
@@ -729,7 +812,11 @@ impl<M: Model> Instance<M> {
         r.end()?;
         let needs_model = matches!(
             phase,
-            Phase::StepComplete | Phase::StepFailed | Phase::Terminated
+            Phase::StepComplete
+                | Phase::StepFailed
+                | Phase::Terminated
+                | Phase::EventMode
+                | Phase::ContinuousTimeMode
         );
         if needs_model && model.is_none() {
             return Err(format!(
@@ -763,6 +850,12 @@ impl<M: Model> Instance<M> {
     /// Restores a blob from [`save_state`]; on any error the instance is left unchanged.
     pub fn restore_state(&mut self, blob: &[u8]) -> Result<(), String> {
         let s = Self::decode_state(blob)?;
+        if !s.phase.belongs_to(self.interface) {
+            return Err(format!(
+                "the state was taken in {:?}, a state of the other interface than this instance's {:?}",
+                s.phase, self.interface
+            ));
+        }
         self.phase = s.phase;
         self.start_time = s.start_time;
         self.stop_time = s.stop_time;
@@ -806,8 +899,22 @@ mod tests {
         const VARIABLES: &'static [Variable] = FAULTY_VARS;
         const ENUM_VARIABLES: &'static [EnumVariable] = &[];
         const DEFAULT_TOLERANCE: f64 = 1e-6;
+        // No states: model exchange serves it as a pure function of time.
+        const STATES: &'static [crate::fmi2::StateVariable] = &[];
+        const EVENT_INDICATORS: &'static [(&'static str, &'static str)] = &[];
         fn initialize(_: &[f64], _: &[i32], t: f64, _: f64) -> Result<Self, String> {
             Ok(Faulty { t })
+        }
+        fn set_time(&mut self, t: f64) {
+            self.t = t;
+        }
+        fn continuous_states(&self, _: &mut [f64]) {}
+        fn set_continuous_states(&mut self, _: &[f64]) {}
+        fn state_derivatives(&self, _: &mut [f64]) {}
+        fn event_indicators(&self, _: &mut [f64]) {}
+        fn state_nominals(&self, _: &mut [f64]) {}
+        fn update_discrete_states(&mut self, _: EventSink) -> bool {
+            false
         }
         fn outputs(&self, r: &mut [f64]) {
             r[0] = if self.t > 0.5 { f64::NAN } else { self.t };
@@ -843,7 +950,8 @@ mod tests {
         let logged = std::sync::Arc::new(std::sync::Mutex::new(Vec::<String>::new()));
         let sink_log = logged.clone();
         let sink: LogSink = Box::new(move |_, _, m| sink_log.lock().unwrap().push(m.to_string()));
-        let mut inst = Instance::<Faulty>::new("{faulty}", None, Some(sink), false)
+        let mut inst =
+            Instance::<Faulty>::new(Interface::CoSimulation, "{faulty}", None, Some(sink), false)
             .map_err(|e| e.1)
             .unwrap();
         assert_eq!(inst.enter_initialization_mode(), Status::Ok);

@@ -1,6 +1,6 @@
-//! The generic FMI 2.0 co-simulation layer. It knows the standard (call order, value
-//! references, logging, FMU state) and nothing of hydraulics: a model plugs in through
-//! [`Model`], the C ABI lives in `ffi.rs`, the only module with `unsafe` code.
+//! The generic FMI 2.0 layer, co-simulation and model exchange. It knows the standard (call
+//! order, value references, logging, FMU state) and nothing of hydraulics: a model plugs in
+//! through [`Model`], the C ABI lives in `ffi.rs`, the only module with `unsafe` code.
 
 pub mod ffi;
 pub mod instance;
@@ -26,6 +26,8 @@ pub enum Causality {
     Input,
     Output,
     Parameter,
+    /// Calculated, not an output: the continuous states and their derivatives.
+    Local,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -50,6 +52,24 @@ pub struct Variable {
     pub min_exclusive: bool,
     pub max: f64,
     pub description: &'static str,
+}
+
+/// One continuous state of model exchange (generated from the declarative table).
+#[derive(Clone, Copy, Debug)]
+pub struct StateVariable {
+    /// Value references of the state and of its derivative (both [`Causality::Local`]).
+    pub vr: u32,
+    pub der_vr: u32,
+    pub name: &'static str,
+    /// Magnitude at the default parameters (the XML's `nominal`), in the state's unit.
+    pub nominal: f64,
+}
+
+/// Which interface an instance serves (fmi2Type).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Interface {
+    ModelExchange,
+    CoSimulation,
 }
 
 /// One Enumeration parameter (an FMI Integer): values 1..=items.len().
@@ -126,7 +146,7 @@ pub fn variables_markdown(vars: &[Variable], enums: &[EnumVariable]) -> String {
         }
     };
     for v in vars {
-        let start = if v.causality == Causality::Output {
+        let start = if matches!(v.causality, Causality::Output | Causality::Local) {
             String::new()
         } else {
             format!("{}", v.start)
@@ -203,6 +223,33 @@ pub trait Model: Sized + Send + 'static {
         t_end: f64,
         event: EventSink,
     ) -> Result<(), StepFailure>;
+    /// Continuous states of model exchange, in state-vector order.
+    const STATES: &'static [StateVariable];
+    /// Event indicators of model exchange: (name, description).
+    const EVENT_INDICATORS: &'static [(&'static str, &'static str)];
+
+    // Model exchange: the master integrates the states; the model's modes stay frozen between
+    // events, so within continuous time the derivatives are smooth functions of (t, x).
+    /// Sets the model time [s] (fmi2SetTime); finite, checked by the caller.
+    fn set_time(&mut self, t: f64);
+    /// Copies the continuous states into `x` (`STATES.len()` long).
+    fn continuous_states(&self, x: &mut [f64]);
+    /// Takes the master's states (finite, `STATES.len()` long, checked by the caller). No mode
+    /// changes: states past a switching surface wait for fmi2NewDiscreteStates.
+    fn set_continuous_states(&mut self, x: &[f64]);
+    /// dx/dt at the current (t, x, inputs) in the current modes; 0 for states that do not move
+    /// in this configuration.
+    fn state_derivatives(&self, dx: &mut [f64]);
+    /// The event indicators (`EVENT_INDICATORS.len()` long): each changes sign where a mode
+    /// switches or the right-hand side has a kink.
+    fn event_indicators(&self, z: &mut [f64]);
+    /// Nominal magnitudes of the states for the parameters in use (fixed after initialization).
+    fn state_nominals(&self, nominals: &mut [f64]);
+    /// Applies the switching rules at the current (t, x) (fmi2NewDiscreteStates), which may
+    /// project states (v = 0 at a stop); `event` hears of each switch. True when a state value
+    /// changed.
+    fn update_discrete_states(&mut self, event: EventSink) -> bool;
+
     /// Appends the dynamic state (everything `initialize` does not rebuild from `reals`).
     fn save(&self, out: &mut state_blob::Writer);
     /// Restores what `save` wrote into a model freshly built by `initialize`; checks it.

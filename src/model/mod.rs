@@ -9,28 +9,32 @@ use crate::components::controller::saturate_with_anti_windup;
 use crate::components::piston::PistonMode;
 use crate::components::spool_dynamics::SpoolMode;
 use crate::fmi2::state_blob::{Reader, Writer};
-use crate::fmi2::{EnumVariable, EventSink, Model, StepFailure, Variable};
+use crate::fmi2::{EnumVariable, EventSink, Model, StateVariable, StepFailure, Variable};
 use crate::solver::{HybridSystem, Rosenbrock, Stats};
 use params::{Control, Params, Supply};
-use variables::vr;
+use variables::{indicator, state, vr};
 
-/// State indices.
-pub const X_V: usize = 0;
-pub const V_V: usize = 1;
+// State indices, from the state table of modelDescription/variables.txt (units there).
+/// Spool position [m] and velocity [m/s].
+pub const X_V: usize = state::SPOOL_X;
+pub const V_V: usize = state::SPOOL_V;
 /// Chamber states s = ln ϑ(p) (the mixture's log specific volume, see chamber.rs).
-pub const S_A: usize = 2;
-pub const S_B: usize = 3;
-pub const Y: usize = 4;
-pub const V: usize = 5;
+pub const S_A: usize = state::CHAMBER_A_S;
+pub const S_B: usize = state::CHAMBER_B_S;
+/// Piston position [m] and velocity [m/s].
+pub const Y: usize = state::PISTON_Y;
+pub const V: usize = state::PISTON_V;
 /// Supply-volume state s = ln ϑ(p), relief-valve opening [Pa], pump stroke fraction [1].
-pub const S_SUP: usize = 6;
-pub const X_REL: usize = 7;
-pub const STROKE: usize = 8;
+pub const S_SUP: usize = state::SUPPLY_S;
+pub const X_REL: usize = state::RELIEF_X;
+pub const STROKE: usize = state::PUMP_STROKE;
 /// Controller integrator ∫e [m·s], filtered demand y_d [m] and its rate v_d [m/s].
-pub const E_INT: usize = 9;
-pub const Y_D: usize = 10;
-pub const V_D: usize = 11;
-pub const N_STATES: usize = 12;
+pub const E_INT: usize = state::CONTROL_E_INT;
+pub const Y_D: usize = state::CONTROL_Y_D;
+pub const V_D: usize = state::CONTROL_V_D;
+pub const N_STATES: usize = variables::N_STATES;
+/// Event indicators of model exchange (their meaning: modelDescription/variables.txt).
+pub const N_INDICATORS: usize = variables::N_EVENT_INDICATORS;
 
 /// Input values at one instant.
 #[derive(Clone, Copy, Debug, Default)]
@@ -168,6 +172,10 @@ struct Point {
     /// Valve command applied [1] and the integrator rate of the controller [m].
     u: f64,
     e_rate: f64,
+    /// Closed loop: the controller output before its limit, in units of the limit [1], and
+    /// the position error it integrates [m] (0 in open loop).
+    u_raw: f64,
+    e: f64,
     /// Demand acceleration of the reference filter [m/s²].
     a_d: f64,
     q_a: f64,
@@ -198,23 +206,25 @@ impl Dynamics {
         } else {
             p.fluid.pressure(x[S_SUP])
         };
-        let (u, e_rate, a_d) = match p.control {
-            Control::OpenLoop => (i.u, 0.0, 0.0),
+        let (u, e_rate, a_d, u_raw, e) = match p.control {
+            Control::OpenLoop => (i.u, 0.0, 0.0, 0.0, 0.0),
             Control::PidFeedforward => {
                 let (y_d, v_d) = (x[Y_D], x[V_D]);
                 let a_d = p.filter.acceleration(i.y_ref, y_d, v_d);
                 // The load the feedforward expects: the external force and the spring (k_s y_d).
                 let f_l = i.f_ext + p.k_load * y_d;
                 let v_f = p.ff_gain * p.feedforward.command(v_d, a_d, p_sup, i.p_t, f_l);
-                let (u, rate) = p.pid.command(v_f, y_d - y, x[E_INT], v_d - v);
-                (u, rate, a_d)
+                let e = y_d - y;
+                let raw = p.pid.raw(v_f, e, x[E_INT], v_d - v);
+                let (u, rate) = saturate_with_anti_windup(raw, 1.0, e, p.pid.ki != 0.0);
+                (u, rate, a_d, raw, e)
             }
             Control::PiSpool => {
                 let e = i.y_ref - y;
                 let x_max = p.spool.x_max;
                 let raw = p.kp_spool * e + p.ki_spool * x[E_INT];
                 let (x_ref, rate) = saturate_with_anti_windup(raw, x_max, e, p.ki_spool != 0.0);
-                (x_ref / x_max, rate, 0.0)
+                (x_ref / x_max, rate, 0.0, raw / x_max, e)
             }
         };
         let (p_a, p_b) = (p.fluid.pressure(x[S_A]), p.fluid.pressure(x[S_B]));
@@ -228,6 +238,8 @@ impl Dynamics {
             p_sup,
             u,
             e_rate,
+            u_raw,
+            e,
             a_d,
             q_a: f.q_a,
             q_b: f.q_b,
@@ -448,6 +460,78 @@ impl HybridSystem<N_STATES> for Dynamics {
 }
 
 impl Dynamics {
+    /// The event indicators of model exchange at (t, x), in the order of the indicator table:
+    /// the mode switches of [`HybridSystem::events`] (each in the slot of its meaning, so a
+    /// slot keeps its meaning within a mode) and the kinks of the right-hand side. A slot
+    /// that cannot cross in this mode or configuration holds −1.
+    pub fn indicators(&self, t: f64, x: &[f64; N_STATES], z: &mut [f64; N_INDICATORS]) {
+        use indicator::*;
+        z.fill(-1.0);
+        let (p, pt) = (&self.p, self.point(t, x));
+        let x_max = p.spool.x_max;
+        let x_ref = p.spool.reference(pt.u);
+        let spool_slots: &[usize] = match self.spool_mode {
+            SpoolMode::Free => &[SPOOL_UPPER, SPOOL_LOWER],
+            SpoolMode::AtMax => &[SPOOL_UPPER],
+            SpoolMode::AtMin => &[SPOOL_LOWER],
+        };
+        let mut k = 0;
+        p.spool.events(self.spool_mode, x[X_V], x_ref, &mut |g| {
+            z[spool_slots[k]] = g / x_max;
+            k += 1;
+        });
+        if !p.motion_input {
+            let piston = &p.piston;
+            let f_scale = self.pressure_scale() * p.a_a;
+            let v_scale = self.velocity_scale();
+            // Positions are scaled by the stroke, velocities by v_scale, forces by f_scale,
+            // as the integrator's own event functions.
+            let slots: &[(usize, f64)] = match self.piston_mode {
+                PistonMode::SlidingPos | PistonMode::SlidingNeg => &[
+                    (PISTON_RETRACTED, piston.stroke),
+                    (PISTON_EXTENDED, piston.stroke),
+                    (PISTON_STICK, v_scale),
+                ],
+                PistonMode::Stuck => &[(PISTON_STICK, f_scale)],
+                PistonMode::AtRetracted => &[(PISTON_RETRACTED, f_scale)],
+                PistonMode::AtExtended => &[(PISTON_EXTENDED, f_scale)],
+            };
+            let mut k = 0;
+            piston.events(self.piston_mode, x[Y], x[V], pt.f_app, &mut |g| {
+                let (slot, scale) = slots[k];
+                z[slot] = g / scale;
+                k += 1;
+            });
+        }
+        let v = &p.valve;
+        z[VALVE_EDGE_PA] = (x[X_V] - v.overlap_pa) / x_max;
+        z[VALVE_EDGE_AT] = (-x[X_V] - v.overlap_at) / x_max;
+        z[VALVE_EDGE_PB] = (-x[X_V] - v.overlap_pb) / x_max;
+        z[VALVE_EDGE_BT] = (x[X_V] - v.overlap_bt) / x_max;
+        let integrating = match p.control {
+            Control::OpenLoop => false,
+            Control::PidFeedforward => p.pid.ki != 0.0,
+            Control::PiSpool => p.ki_spool != 0.0,
+        };
+        if p.control != Control::OpenLoop {
+            z[CONTROL_SATURATION] = pt.u_raw.abs() - 1.0;
+        }
+        if integrating {
+            z[CONTROL_ERROR] = pt.e / p.piston.stroke;
+        }
+        if p.control == Control::PidFeedforward {
+            z[CONTROL_V_D] = x[V_D] / self.velocity_scale();
+        }
+        if p.supply != Supply::IdealSource {
+            let ps = self.pressure_scale();
+            z[RELIEF_CRACK] = (pt.p_sup - p.relief.p_crack) / ps;
+            if p.supply == Supply::CompensatedPump {
+                z[PUMP_CUT_IN] = (pt.p_sup - p.compensator.p_cut_in) / ps;
+                z[PUMP_CUT_OFF] = (pt.p_sup - p.compensator.p_cut_off) / ps;
+            }
+        }
+    }
+
     /// Piston speed at full opening and full supply drop [m/s]: the natural velocity scale.
     fn velocity_scale(&self) -> f64 {
         let p = &self.p;
@@ -464,6 +548,9 @@ pub struct ServoCylinder {
     pub x: [f64; N_STATES],
     pub t: f64,
     pub solver: Rosenbrock<N_STATES>,
+    /// Model exchange: the state scales of this run's parameters, fixed at initialization so
+    /// that an input change (p_S) never changes them.
+    nominals: [f64; N_STATES],
 }
 
 impl ServoCylinder {
@@ -473,9 +560,7 @@ impl ServoCylinder {
 
     /// Derivatives at the current state (for tests of the equations).
     pub fn derivatives(&self) -> [f64; N_STATES] {
-        let mut dx = [0.0; N_STATES];
-        self.sys.rhs(self.t, &self.x, &mut dx);
-        dx
+        self.derivatives_at(self.t, &self.x)
     }
 
     /// The outputs at (t, x), by value reference.
@@ -504,6 +589,23 @@ impl ServoCylinder {
         r[vr::Q_RELIEF] = q_relief;
         r[vr::P_HYD] = (pt.p_sup - pt.i.p_t) * q_pump;
         r[vr::Q_P] = pt.q_p;
+        let dx = self.derivatives_at(t, x);
+        for (k, s) in variables::STATES.iter().enumerate() {
+            (r[s.vr as usize], r[s.der_vr as usize]) = (x[k], dx[k]);
+        }
+    }
+
+    /// dx/dt at (t, x) in the current modes, exactly 0 for the states this configuration
+    /// holds constant.
+    fn derivatives_at(&self, t: f64, x: &[f64; N_STATES]) -> [f64; N_STATES] {
+        let mut dx = [0.0; N_STATES];
+        self.sys.rhs(t, x, &mut dx);
+        for (d, active) in dx.iter_mut().zip(self.sys.active()) {
+            if !active {
+                *d = 0.0;
+            }
+        }
+        dx
     }
 }
 
@@ -513,6 +615,8 @@ impl Model for ServoCylinder {
     const VARIABLES: &'static [Variable] = variables::VARIABLES;
     const ENUM_VARIABLES: &'static [EnumVariable] = variables::ENUM_VARIABLES;
     const DEFAULT_TOLERANCE: f64 = variables::DEFAULT_TOLERANCE;
+    const STATES: &'static [StateVariable] = variables::STATES;
+    const EVENT_INDICATORS: &'static [(&'static str, &'static str)] = variables::EVENT_INDICATORS;
 
     fn initialize(
         reals: &[f64],
@@ -552,6 +656,7 @@ impl Model for ServoCylinder {
             ));
         }
         Ok(ServoCylinder {
+            nominals: sys.scale(),
             sys,
             x,
             t: start_time,
@@ -634,6 +739,50 @@ impl Model for ServoCylinder {
             (self.x[Y], self.x[V]) = (pt.y, pt.v);
         }
         result
+    }
+
+    fn set_time(&mut self, t: f64) {
+        self.t = t;
+    }
+
+    fn continuous_states(&self, x: &mut [f64]) {
+        x.copy_from_slice(&self.x);
+    }
+
+    fn set_continuous_states(&mut self, x: &[f64]) {
+        self.x.copy_from_slice(x);
+        if self.sys.p.motion_input {
+            // The piston follows the imposed motion whatever the master integrated.
+            let pt = self.sys.point(self.t, &self.x);
+            (self.x[Y], self.x[V]) = (pt.y, pt.v);
+        }
+    }
+
+    fn state_derivatives(&self, dx: &mut [f64]) {
+        dx.copy_from_slice(&self.derivatives_at(self.t, &self.x));
+    }
+
+    fn event_indicators(&self, z: &mut [f64]) {
+        let mut all = [0.0; N_INDICATORS];
+        self.sys.indicators(self.t, &self.x, &mut all);
+        z.copy_from_slice(&all);
+    }
+
+    fn state_nominals(&self, nominals: &mut [f64]) {
+        nominals.copy_from_slice(&self.nominals);
+    }
+
+    fn update_discrete_states(&mut self, event: EventSink) -> bool {
+        let before = self.x;
+        if let Some(switch) = self.sys.settle(self.t, &mut self.x) {
+            if let Some(e) = event {
+                e(self.t, &switch.to_string());
+            }
+        }
+        self.x
+            .iter()
+            .zip(&before)
+            .any(|(a, b)| a.to_bits() != b.to_bits())
     }
 
     fn save(&self, w: &mut Writer) {

@@ -4,7 +4,7 @@
 #![allow(dead_code)]
 
 use servo_cylinder::fmi2::instance::Instance;
-use servo_cylinder::fmi2::{Model, Status};
+use servo_cylinder::fmi2::{Interface, Model, Status};
 use servo_cylinder::ExportedModel as M;
 
 pub fn vr(name: &str) -> u32 {
@@ -28,7 +28,7 @@ impl Sim {
 
     /// As [`Sim::new`], with enumeration parameters set by item number first.
     pub fn with_modes(enums: &[(&str, i32)], values: &[(&str, f64)], tol: f64) -> Sim {
-        let mut inst = Instance::<M>::new(M::INSTANTIATION_TOKEN, None, None, false)
+        let mut inst = Instance::<M>::new(Interface::CoSimulation, M::INSTANTIATION_TOKEN, None, None, false)
             .map_err(|e| e.1)
             .unwrap();
         assert_eq!(inst.setup_experiment(Some(tol), 0.0, None), Status::Ok);

@@ -8,7 +8,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use servo_cylinder::fmi2::instance::{is_close, Instance};
-use servo_cylinder::fmi2::{Causality, Model, Status};
+use servo_cylinder::fmi2::{Causality, Interface, Model, Status};
 use servo_cylinder::solver::Stats;
 use servo_cylinder::ExportedModel;
 
@@ -209,9 +209,14 @@ pub fn run(s: &Scenario, progress: bool) -> Result<Results, String> {
             eprintln!("[{st:?}] {cat}: {msg}");
         }
     });
-    let mut inst =
-        Instance::<ExportedModel>::new(ExportedModel::INSTANTIATION_TOKEN, None, Some(sink), false)
-            .map_err(|(_, e)| e)?;
+    let mut inst = Instance::<ExportedModel>::new(
+        Interface::CoSimulation,
+        ExportedModel::INSTANTIATION_TOKEN,
+        None,
+        Some(sink),
+        false,
+    )
+    .map_err(|(_, e)| e)?;
     let (t0, t1) = (s.start_time, s.stop_time);
     check(
         "fmi2SetupExperiment",
