@@ -60,11 +60,18 @@ def _declared_bounds(var):
 
 def _variables_txt(repo_root):
     """modelDescription/variables.txt (the source build.rs generates the XML from) as
-    name -> dict(vr, causality, unit, start, min, max) of the raw fields ("(0" = exclusive 0)."""
+    name -> dict(vr, causality, unit, start, min, max) of the raw fields ("(0" = exclusive 0).
+    A ``state`` line declares two local variables, the state and its derivative ``der(name)``;
+    ``indicator`` lines declare no variable."""
     rows = {}
     for line in (repo_root / "modelDescription" / "variables.txt").read_text().splitlines():
         line = line.strip()
-        if not line or line.startswith("#") or "|" not in line:
+        if not line or line.startswith("#") or "|" not in line or line.startswith("indicator "):
+            continue
+        if line.startswith("state "):
+            vr, name, unit, der_unit = [c.strip() for c in line[len("state "):].split("|")][:4]
+            for k, (n, u) in enumerate([(name, unit), (f"der({name})", der_unit)]):
+                rows[n] = dict(vr=int(vr) + k, causality="local", unit=u, start="", min="", max="")
             continue
         cols = [c.strip() for c in line.split("|")]
         if len(cols) >= 8 and cols[0].isdigit():
@@ -179,9 +186,8 @@ def test_start_values_and_limits_match_the_binary(unzipdir, model_description):
     when it refuses, and accepts the start value itself."""
     md = model_description
     settable = [v for v in md.modelVariables if v.causality in ("parameter", "input") and v.type == "Real"]
-    table = (pathlib.Path(__file__).resolve().parents[2] / "modelDescription" / "variables.txt").read_text()
-    rows = [l.split("|") for l in table.splitlines() if "|" in l and not l.lstrip().startswith("#")]
-    expected = [r[1].strip() for r in rows if r[2].strip() in ("parameter", "input") and not r[4].strip().startswith("enum")]
+    rows = _variables_txt(pathlib.Path(__file__).resolve().parents[2])
+    expected = [n for n, r in rows.items() if r["causality"] in ("parameter", "input") and not r["unit"].startswith("enum")]
     assert [v.name for v in settable] == expected, "Real parameters+inputs differ from variables.txt"
     problems = []
     for var in settable:
@@ -303,8 +309,10 @@ def test_outputs_are_exactly_the_model_structure_outputs(fmu_path, model_descrip
     structure = [u.variable.name for u in md.outputs]
     assert structure == declared, f"ModelStructure/Outputs {structure} != causality=output {declared}"
     assert declared == OUTPUTS
-    # FMI 2.0: calculated outputs are initial unknowns too
-    assert [u.variable.name for u in md.initialUnknowns] == declared
+    # FMI 2.0: calculated outputs are initial unknowns too, and so are the calculated states
+    # and derivatives of model exchange (the local variables), in variable order
+    calculated = [v.name for v in md.modelVariables if v.causality in ("output", "local")]
+    assert [u.variable.name for u in md.initialUnknowns] == calculated
     # the raw 1-based indices in the XML point at exactly the output variables
     with zipfile.ZipFile(fmu_path) as z:
         root = ET.fromstring(z.read("modelDescription.xml"))
@@ -369,8 +377,7 @@ def test_display_units(model_description):
             counts[v.unit] += 1
             assert v.displayUnit == want[v.unit][0], f"{v.name} [{v.unit}] displayUnit {v.displayUnit!r}"
     # as many as variables.txt declares with these units
-    table = (pathlib.Path(__file__).resolve().parents[2] / "modelDescription" / "variables.txt").read_text()
-    units_txt = [l.split("|")[4].strip() for l in table.splitlines() if "|" in l and not l.lstrip().startswith("#")]
+    units_txt = [r["unit"] for r in _variables_txt(pathlib.Path(__file__).resolve().parents[2]).values()]
     assert counts == {u: units_txt.count(u) for u in want}, counts
 
 

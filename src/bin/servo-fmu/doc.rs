@@ -187,7 +187,7 @@ tools show it in, its start value and its range. A min written <code>&gt; x</cod
         let du = display_unit(v.unit)
             .map(|(n, f)| format!("{n} (×{f})"))
             .unwrap_or_default();
-        let start = if v.causality == Causality::Output {
+        let start = if matches!(v.causality, Causality::Output | Causality::Local) {
             String::new()
         } else {
             format!("{}", v.start)
@@ -214,7 +214,14 @@ tools show it in, its start value and its range. A min written <code>&gt; x</cod
             escape(v.description)
         ));
     };
-    for (causality, title) in [(Causality::Input, "Inputs"), (Causality::Output, "Outputs")] {
+    for (causality, title) in [
+        (Causality::Input, "Inputs"),
+        (Causality::Output, "Outputs"),
+        (
+            Causality::Local,
+            "Continuous states and their derivatives (model exchange)",
+        ),
+    ] {
         o.push_str(&format!("<h3>{title}</h3>\n"));
         table_head(&mut o);
         for v in vars.iter().filter(|v| v.causality == causality) {
