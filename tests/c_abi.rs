@@ -89,6 +89,10 @@ impl Fmu {
     }
 
     fn instantiate(&self, name: &str, guid: &str, cb: &Callbacks) -> Comp {
+        self.instantiate_as(name, guid, cb, 1)
+    }
+    /// fmuType 0 = model exchange, 1 = co-simulation.
+    fn instantiate_as(&self, name: &str, guid: &str, cb: &Callbacks, fmu_type: c_int) -> Comp {
         let f = sym!(
             self,
             b"fmi2Instantiate",
@@ -105,7 +109,7 @@ impl Fmu {
         let (n, g) = (CString::new(name).unwrap(), CString::new(guid).unwrap());
         let uri = c"file:///tmp/Servo%20Cylinder/resources";
         // SAFETY: valid C strings and callbacks that outlive the instance.
-        unsafe { f(n.as_ptr(), 1, g.as_ptr(), uri.as_ptr(), cb, 0, 1) }
+        unsafe { f(n.as_ptr(), fmu_type, g.as_ptr(), uri.as_ptr(), cb, 0, 1) }
     }
     fn setup(&self, c: Comp, tol: f64, stop: f64) -> Status {
         let f = sym!(
@@ -290,7 +294,19 @@ fn all_34_functions_are_exported_and_versioned() {
         "fmi2GetStringStatus",
     ];
     assert_eq!(names.len(), 34);
-    for n in names {
+    let model_exchange = [
+        "fmi2EnterEventMode",
+        "fmi2NewDiscreteStates",
+        "fmi2EnterContinuousTimeMode",
+        "fmi2CompletedIntegratorStep",
+        "fmi2SetTime",
+        "fmi2SetContinuousStates",
+        "fmi2GetDerivatives",
+        "fmi2GetEventIndicators",
+        "fmi2GetContinuousStates",
+        "fmi2GetNominalsOfContinuousStates",
+    ];
+    for n in names.iter().chain(&model_exchange) {
         assert!(
             unsafe { fmu.lib.get::<*const c_void>(n.as_bytes()) }.is_ok(),
             "{n} missing"
@@ -697,5 +713,409 @@ fn enumeration_values_are_checked_before_initialization() {
         "{last}"
     );
     assert_eq!(unsafe { si(c, [0u32, 1].as_ptr(), 2, [2, 3].as_ptr()) }, OK);
+    fmu.free(c);
+}
+
+/// fmi2EventInfo as the master passes it.
+#[repr(C)]
+#[derive(Default, Debug)]
+struct EventInfo {
+    new_discrete_states_needed: c_int,
+    terminate_simulation: c_int,
+    nominals_changed: c_int,
+    values_changed: c_int,
+    next_event_time_defined: c_int,
+    next_event_time: f64,
+}
+
+/// The model-exchange functions of the library.
+struct Me {
+    set_time: unsafe extern "C" fn(Comp, f64) -> Status,
+    set_x: unsafe extern "C" fn(Comp, *const f64, usize) -> Status,
+    get_x: unsafe extern "C" fn(Comp, *mut f64, usize) -> Status,
+    get_dx: unsafe extern "C" fn(Comp, *mut f64, usize) -> Status,
+    get_z: unsafe extern "C" fn(Comp, *mut f64, usize) -> Status,
+    nominals: unsafe extern "C" fn(Comp, *mut f64, usize) -> Status,
+    new_discrete: unsafe extern "C" fn(Comp, *mut EventInfo) -> Status,
+    completed: unsafe extern "C" fn(Comp, c_int, *mut c_int, *mut c_int) -> Status,
+    #[allow(clippy::type_complexity)]
+    directional: unsafe extern "C" fn(
+        Comp,
+        *const u32,
+        usize,
+        *const u32,
+        usize,
+        *const f64,
+        *mut f64,
+    ) -> Status,
+}
+
+impl Me {
+    fn load(fmu: &Fmu) -> Me {
+        Me {
+            set_time: sym!(
+                fmu,
+                b"fmi2SetTime",
+                unsafe extern "C" fn(Comp, f64) -> Status
+            ),
+            set_x: sym!(
+                fmu,
+                b"fmi2SetContinuousStates",
+                unsafe extern "C" fn(Comp, *const f64, usize) -> Status
+            ),
+            get_x: sym!(
+                fmu,
+                b"fmi2GetContinuousStates",
+                unsafe extern "C" fn(Comp, *mut f64, usize) -> Status
+            ),
+            get_dx: sym!(
+                fmu,
+                b"fmi2GetDerivatives",
+                unsafe extern "C" fn(Comp, *mut f64, usize) -> Status
+            ),
+            get_z: sym!(
+                fmu,
+                b"fmi2GetEventIndicators",
+                unsafe extern "C" fn(Comp, *mut f64, usize) -> Status
+            ),
+            nominals: sym!(
+                fmu,
+                b"fmi2GetNominalsOfContinuousStates",
+                unsafe extern "C" fn(Comp, *mut f64, usize) -> Status
+            ),
+            new_discrete: sym!(
+                fmu,
+                b"fmi2NewDiscreteStates",
+                unsafe extern "C" fn(Comp, *mut EventInfo) -> Status
+            ),
+            completed: sym!(
+                fmu,
+                b"fmi2CompletedIntegratorStep",
+                unsafe extern "C" fn(Comp, c_int, *mut c_int, *mut c_int) -> Status
+            ),
+            directional: sym!(
+                fmu,
+                b"fmi2GetDirectionalDerivative",
+                unsafe extern "C" fn(
+                    Comp,
+                    *const u32,
+                    usize,
+                    *const u32,
+                    usize,
+                    *const f64,
+                    *mut f64,
+                ) -> Status
+            ),
+        }
+    }
+}
+
+#[test]
+fn model_exchange_misuse_is_refused_with_a_message_and_changes_nothing() {
+    let fmu = Fmu::load();
+    let me = Me::load(&fmu);
+    let log = Log(Mutex::new(Vec::new()));
+    let cb = callbacks(&log);
+    let last = || lines(&log).last().cloned().unwrap_or_default();
+    let (nx, nz) = (M::STATES.len(), M::EVENT_INDICATORS.len());
+    let (mut x, mut dx, mut z) = (vec![0.0; nx], vec![0.0; nx], vec![0.0; nz]);
+    assert!(fmu
+        .instantiate_as("me", M::INSTANTIATION_TOKEN, &cb, 2)
+        .is_null());
+    assert!(last().contains("fmuType 2 is neither"), "{}", last());
+    let c = fmu.instantiate_as("me", M::INSTANTIATION_TOKEN, &cb, 0);
+    assert!(!c.is_null());
+    let si = sym!(
+        fmu,
+        b"fmi2SetInteger",
+        unsafe extern "C" fn(Comp, *const u32, usize, *const c_int) -> Status
+    );
+    let real_status = sym!(
+        fmu,
+        b"fmi2GetRealStatus",
+        unsafe extern "C" fn(Comp, c_int, *mut f64) -> Status
+    );
+    unsafe {
+        // Instantiated: only the nominals (those of the model description) are available.
+        assert_eq!((me.set_time)(c, 0.0), ERROR);
+        assert!(
+            last().contains("fmi2SetTime: illegal call sequence"),
+            "{}",
+            last()
+        );
+        assert_eq!((me.get_dx)(c, dx.as_mut_ptr(), nx), ERROR);
+        assert_eq!((me.nominals)(c, x.as_mut_ptr(), nx), OK);
+        let xml: Vec<f64> = M::STATES.iter().map(|s| s.nominal).collect();
+        assert_eq!(x, xml);
+        // A co-simulation function on a model-exchange instance.
+        assert_eq!(fmu.do_step(c, 0.0, 1e-3), ERROR);
+        assert!(last().contains("fmi2DoStep: illegal call: a CoSimulation function, and this instance was instantiated for ModelExchange"), "{}", last());
+
+        assert_eq!(fmu.setup(c, 1e-6, 10.0), OK);
+        assert_eq!(fmu.call0(b"fmi2EnterInitializationMode", c), OK);
+        // Initialization mode: the states of the start values.
+        assert_eq!((me.get_x)(c, x.as_mut_ptr(), nx), OK);
+        assert_eq!(x[4], 0.1, "piston.y = cylinder.y_start");
+        assert_eq!(fmu.call0(b"fmi2ExitInitializationMode", c), OK);
+
+        // Event mode: no states from the master, a NULL event info refused.
+        assert_eq!((me.set_x)(c, x.as_ptr(), nx), ERROR);
+        assert!(
+            last().contains(
+                "fmi2SetContinuousStates: illegal call sequence: not allowed in state EventMode"
+            ),
+            "{}",
+            last()
+        );
+        assert_eq!((me.new_discrete)(c, std::ptr::null_mut()), ERROR);
+        assert!(last().contains("fmi2EventInfo is NULL"), "{}", last());
+        let mut info = EventInfo::default();
+        assert_eq!((me.new_discrete)(c, &mut info), OK);
+        assert_eq!(info.new_discrete_states_needed, 0);
+        assert_eq!(info.next_event_time_defined, 0);
+        assert_eq!(fmu.call0(b"fmi2EnterContinuousTimeMode", c), OK);
+        assert_eq!((me.new_discrete)(c, &mut info), ERROR);
+        assert_eq!(fmu.call0(b"fmi2EnterContinuousTimeMode", c), ERROR);
+
+        // Wrong sizes and NULL arrays.
+        assert_eq!((me.get_dx)(c, dx.as_mut_ptr(), 3), ERROR);
+        assert!(
+            last().contains("fmi2GetDerivatives: nx = 3 does not match this model's 12"),
+            "{}",
+            last()
+        );
+        assert_eq!((me.get_dx)(c, std::ptr::null_mut(), nx), ERROR);
+        assert!(
+            last().contains("fmi2GetDerivatives: derivatives with nx > 0 is NULL"),
+            "{}",
+            last()
+        );
+        assert_eq!((me.get_z)(c, z.as_mut_ptr(), nz - 1), ERROR);
+        assert!(
+            last().contains(&format!("ni = {} does not match this model's {nz}", nz - 1)),
+            "{}",
+            last()
+        );
+        assert_eq!((me.set_x)(c, std::ptr::null(), nx), ERROR);
+        assert_eq!((me.set_x)(c, x.as_ptr(), nx + 1), ERROR);
+        assert_eq!((me.get_x)(c, x.as_mut_ptr(), 0), ERROR);
+        assert_eq!((me.nominals)(c, std::ptr::null_mut(), nx), ERROR);
+        assert_eq!((me.get_z)(c, z.as_mut_ptr(), nz), OK);
+        assert!(z.iter().all(|v| v.is_finite()));
+
+        // A NaN state is refused, naming it, and nothing is taken.
+        assert_eq!((me.get_x)(c, x.as_mut_ptr(), nx), OK);
+        let mut bad = x.clone();
+        (bad[1], bad[5]) = (0.5, f64::NAN);
+        assert_eq!((me.set_x)(c, bad.as_ptr(), nx), ERROR);
+        assert!(
+            last().contains("refused piston.v = NaN (x[5]) is not finite; nothing was set"),
+            "{}",
+            last()
+        );
+        let mut after = vec![0.0; nx];
+        assert_eq!((me.get_x)(c, after.as_mut_ptr(), nx), OK);
+        assert_eq!(after, x);
+        assert_eq!((me.set_time)(c, f64::INFINITY), ERROR);
+        assert!(
+            last().contains("fmi2SetTime: time = inf is not finite"),
+            "{}",
+            last()
+        );
+
+        // States are set through fmi2SetContinuousStates, not fmi2SetReal; parameters are
+        // fixed; continuous inputs may change in continuous time.
+        let state_vr = M::STATES[4].vr;
+        assert_eq!(fmu.set_real(c, &[state_vr], &[0.2]), ERROR);
+        assert!(
+            last().contains("piston.y (vr 83) cannot be set: it is a calculated state"),
+            "{}",
+            last()
+        );
+        assert_eq!(fmu.set_real(c, &[vr("load.m")], &[50.0]), ERROR);
+        assert_eq!(fmu.set_real(c, &[vr("u")], &[0.4]), OK);
+        assert_eq!(si(c, [0u32].as_ptr(), 1, [1].as_ptr()), ERROR);
+        assert!(
+            last().contains(
+                "fmi2SetInteger: illegal call sequence: not allowed in state ContinuousTimeMode"
+            ),
+            "{}",
+            last()
+        );
+
+        // Directional derivatives: unknowns are derivatives or outputs, knowns states or inputs.
+        let der_y = M::STATES[4].der_vr;
+        let (mut out, one) = ([0.0], [1.0]);
+        let d = me.directional;
+        assert_eq!(
+            d(
+                c,
+                [vr("u")].as_ptr(),
+                1,
+                [state_vr].as_ptr(),
+                1,
+                one.as_ptr(),
+                out.as_mut_ptr()
+            ),
+            ERROR
+        );
+        assert!(
+            last()
+                .contains("unknown value reference 0 is neither a state derivative nor an output"),
+            "{}",
+            last()
+        );
+        assert_eq!(
+            d(
+                c,
+                [der_y].as_ptr(),
+                1,
+                [vr("y")].as_ptr(),
+                1,
+                one.as_ptr(),
+                out.as_mut_ptr()
+            ),
+            ERROR
+        );
+        assert!(
+            last().contains("known value reference 4 is neither a continuous state nor an input"),
+            "{}",
+            last()
+        );
+        assert_eq!(
+            d(
+                c,
+                [der_y].as_ptr(),
+                1,
+                [state_vr].as_ptr(),
+                1,
+                [f64::NAN].as_ptr(),
+                out.as_mut_ptr()
+            ),
+            ERROR
+        );
+        assert_eq!(
+            d(
+                c,
+                [der_y].as_ptr(),
+                1,
+                [state_vr].as_ptr(),
+                1,
+                std::ptr::null(),
+                out.as_mut_ptr()
+            ),
+            ERROR
+        );
+        assert!(
+            last().contains("dvKnown with nKnown > 0 is NULL"),
+            "{}",
+            last()
+        );
+        // d(der(piston.y))/d(piston.v) = 1.
+        let v_vr = M::STATES[5].vr;
+        assert_eq!(
+            d(
+                c,
+                [der_y].as_ptr(),
+                1,
+                [v_vr].as_ptr(),
+                1,
+                one.as_ptr(),
+                out.as_mut_ptr()
+            ),
+            OK
+        );
+        assert!((out[0] - 1.0).abs() < 1e-9, "{out:?}");
+
+        let (mut enter, mut stop) = (7, 7);
+        assert_eq!((me.completed)(c, 1, std::ptr::null_mut(), &mut stop), ERROR);
+        assert_eq!((me.completed)(c, 1, &mut enter, &mut stop), OK);
+        assert_eq!((enter, stop), (0, 0));
+        // Co-simulation status queries are not for model exchange.
+        let mut t = 0.0;
+        assert_eq!(real_status(c, 2, &mut t), ERROR);
+
+        // Terminated: results can still be read, not advanced.
+        assert_eq!(fmu.call0(b"fmi2Terminate", c), OK);
+        assert_eq!((me.get_dx)(c, dx.as_mut_ptr(), nx), OK);
+        assert!(dx.iter().all(|v| v.is_finite()));
+        assert_eq!((me.set_time)(c, 0.1), ERROR);
+        assert_eq!(fmu.call0(b"fmi2Reset", c), OK);
+        assert_eq!((me.get_dx)(c, dx.as_mut_ptr(), nx), ERROR);
+    }
+    fmu.free(c);
+
+    // Model-exchange functions on a co-simulation instance.
+    let cs = fmu.ready(&cb, &[]);
+    unsafe {
+        assert_eq!((me.set_time)(cs, 0.0), ERROR);
+        assert!(last().contains("fmi2SetTime: illegal call: a ModelExchange function, and this instance was instantiated for CoSimulation"), "{}", last());
+        assert_eq!((me.get_dx)(cs, dx.as_mut_ptr(), nx), ERROR);
+    }
+    // NULL component.
+    assert_eq!(
+        unsafe { (me.get_dx)(std::ptr::null_mut(), dx.as_mut_ptr(), nx) },
+        ERROR
+    );
+    fmu.free(cs);
+}
+
+/// Forward Euler through the C ABI as a simple master would run it, with event handling at
+/// each sign change of an indicator.
+#[test]
+fn model_exchange_euler_through_the_c_abi_reaches_the_stop_like_co_simulation() {
+    let fmu = Fmu::load();
+    let me = Me::load(&fmu);
+    let log = Log(Mutex::new(Vec::new()));
+    let cb = callbacks(&log);
+    let (nx, nz) = (M::STATES.len(), M::EVENT_INDICATORS.len());
+    let c = fmu.instantiate_as("me", M::INSTANTIATION_TOKEN, &cb, 0);
+    assert_eq!(fmu.setup(c, 1e-6, 2.0), OK);
+    assert_eq!(fmu.call0(b"fmi2EnterInitializationMode", c), OK);
+    assert_eq!(fmu.call0(b"fmi2ExitInitializationMode", c), OK);
+    let mut info = EventInfo::default();
+    let (mut x, mut dx, mut z, mut z_prev) =
+        (vec![0.0; nx], vec![0.0; nx], vec![0.0; nz], vec![0.0; nz]);
+    let (h, t_end) = (2e-5, 1.1);
+    let (mut t, mut events, mut impact) = (0.0, 0, None);
+    unsafe {
+        assert_eq!((me.new_discrete)(c, &mut info), OK);
+        assert_eq!(fmu.call0(b"fmi2EnterContinuousTimeMode", c), OK);
+        assert_eq!((me.get_z)(c, z_prev.as_mut_ptr(), nz), OK);
+        while t < t_end - 1e-12 {
+            assert_eq!((me.get_x)(c, x.as_mut_ptr(), nx), OK);
+            assert_eq!((me.get_dx)(c, dx.as_mut_ptr(), nx), OK);
+            for (xi, di) in x.iter_mut().zip(&dx) {
+                *xi += h * di;
+            }
+            t += h;
+            assert_eq!((me.set_time)(c, t), OK);
+            assert_eq!((me.set_x)(c, x.as_ptr(), nx), OK);
+            assert_eq!((me.get_z)(c, z.as_mut_ptr(), nz), OK);
+            let crossed = z.iter().zip(&z_prev).any(|(a, b)| (a > &0.0) != (b > &0.0));
+            if crossed {
+                events += 1;
+                assert_eq!(fmu.call0(b"fmi2EnterEventMode", c), OK);
+                assert_eq!((me.new_discrete)(c, &mut info), OK);
+                assert_eq!(info.new_discrete_states_needed, 0, "one call settles");
+                assert_eq!(fmu.call0(b"fmi2EnterContinuousTimeMode", c), OK);
+                assert_eq!((me.get_z)(c, z.as_mut_ptr(), nz), OK);
+                let mut y = [0.0];
+                assert_eq!(fmu.get_real(c, &[vr("y")], &mut y), OK);
+                if y[0] == 0.3 && impact.is_none() {
+                    impact = Some(t);
+                    assert_eq!(info.values_changed, 1, "the stop projects y and v");
+                }
+            }
+            z_prev.copy_from_slice(&z);
+        }
+    }
+    let mut yv = [0.0; 2];
+    assert_eq!(fmu.get_real(c, &[vr("y"), vr("v")], &mut yv), OK);
+    assert_eq!(yv, [0.3, 0.0], "held at the extended stop");
+    // The co-simulation run of the same experiment hits the stop at 1.0236454 s.
+    let impact = impact.expect("reached the stop");
+    assert!((impact - 1.023645).abs() < 2e-5, "impact at {impact} s");
+    assert!((3..40).contains(&events), "{events} events");
     fmu.free(c);
 }

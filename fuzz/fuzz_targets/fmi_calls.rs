@@ -544,7 +544,8 @@ fn instantiate(g: &mut Gen, w: &mut World) {
         2 => g.u32() as c_int,
         _ => 1,
     };
-    valid &= fmu_type == 1;
+    // fmi2ModelExchange (0) or fmi2CoSimulation (1).
+    valid &= fmu_type == 0 || fmu_type == 1;
     let resource: Option<Vec<u8>> = match g.below(10) {
         0 => None,
         1 => Some(b"file:///tmp/Servo%20Cylinder/resources\0".to_vec()),

@@ -25,14 +25,18 @@ pub enum Phase {
 }
 
 impl Phase {
-    /// False for the phases of the other interface's state machine.
-    fn belongs_to(self, interface: Interface) -> bool {
-        match self {
-            Phase::StepComplete | Phase::StepFailed => interface == Interface::CoSimulation,
-            Phase::EventMode | Phase::ContinuousTimeMode => {
-                interface == Interface::ModelExchange
+    /// The phase an FMU state taken in `self` resumes in on an instance of `interface`: the
+    /// model's state (time, states, modes) means the same to both, so a co-simulation state
+    /// continues in Event Mode (a failed step as Terminated) and a model-exchange state at a
+    /// completed step.
+    fn carried_to(self, interface: Interface) -> Phase {
+        match (self, interface) {
+            (Phase::StepComplete, Interface::ModelExchange) => Phase::EventMode,
+            (Phase::StepFailed, Interface::ModelExchange) => Phase::Terminated,
+            (Phase::EventMode | Phase::ContinuousTimeMode, Interface::CoSimulation) => {
+                Phase::StepComplete
             }
-            _ => true,
+            (p, _) => p,
         }
     }
 
@@ -93,8 +97,7 @@ pub mod allowed {
     /// fmi2GetContinuousStates, fmi2GetEventIndicators.
     pub const GET_STATES: u8 =
         m(InitializationMode) | m(EventMode) | m(ContinuousTimeMode) | m(Terminated) | m(Error);
-    pub const GET_DERIVATIVES: u8 =
-        m(EventMode) | m(ContinuousTimeMode) | m(Terminated) | m(Error);
+    pub const GET_DERIVATIVES: u8 = m(EventMode) | m(ContinuousTimeMode) | m(Terminated) | m(Error);
     pub const GET_NOMINALS: u8 = m(Instantiated) | GET_DERIVATIVES;
     pub const DIRECTIONAL_DERIVATIVE: u8 = GET_STATES;
 }
@@ -850,13 +853,7 @@ impl<M: Model> Instance<M> {
     /// Restores a blob from [`save_state`]; on any error the instance is left unchanged.
     pub fn restore_state(&mut self, blob: &[u8]) -> Result<(), String> {
         let s = Self::decode_state(blob)?;
-        if !s.phase.belongs_to(self.interface) {
-            return Err(format!(
-                "the state was taken in {:?}, a state of the other interface than this instance's {:?}",
-                s.phase, self.interface
-            ));
-        }
-        self.phase = s.phase;
+        self.phase = s.phase.carried_to(self.interface);
         self.start_time = s.start_time;
         self.stop_time = s.stop_time;
         self.tolerance = s.tolerance;
@@ -952,8 +949,8 @@ mod tests {
         let sink: LogSink = Box::new(move |_, _, m| sink_log.lock().unwrap().push(m.to_string()));
         let mut inst =
             Instance::<Faulty>::new(Interface::CoSimulation, "{faulty}", None, Some(sink), false)
-            .map_err(|e| e.1)
-            .unwrap();
+                .map_err(|e| e.1)
+                .unwrap();
         assert_eq!(inst.enter_initialization_mode(), Status::Ok);
         assert_eq!(inst.exit_initialization_mode(), Status::Ok);
         let mut t = 0.0;
