@@ -6,7 +6,7 @@ mod common;
 
 use common::vr;
 use servo_cylinder::fmi2::instance::Instance;
-use servo_cylinder::fmi2::{Model, Status};
+use servo_cylinder::fmi2::{Interface, Model, Status};
 use servo_cylinder::ExportedModel as M;
 use std::sync::mpsc;
 use std::time::Duration;
@@ -22,9 +22,15 @@ fn within<T: Send + 'static>(limit: Duration, f: impl FnOnce() -> T + Send + 'st
 }
 
 fn instance(t0: f64, tol: f64, values: &[(&str, f64)]) -> (Instance<M>, Status) {
-    let mut inst = Instance::<M>::new(M::INSTANTIATION_TOKEN, None, None, false)
-        .map_err(|e| e.1)
-        .unwrap();
+    let mut inst = Instance::<M>::new(
+        Interface::CoSimulation,
+        M::INSTANTIATION_TOKEN,
+        None,
+        None,
+        false,
+    )
+    .map_err(|e| e.1)
+    .unwrap();
     assert_eq!(inst.setup_experiment(Some(tol), t0, None), Status::Ok);
     assert_eq!(inst.enter_initialization_mode(), Status::Ok);
     for (n, v) in values {

@@ -525,6 +525,7 @@ impl Dynamics {
         if p.supply != Supply::IdealSource {
             let ps = self.pressure_scale();
             z[RELIEF_CRACK] = (pt.p_sup - p.relief.p_crack) / ps;
+            z[RELIEF_DROP] = (x[X_REL] - (pt.p_sup - pt.i.p_t)) / ps;
             if p.supply == Supply::CompensatedPump {
                 z[PUMP_CUT_IN] = (pt.p_sup - p.compensator.p_cut_in) / ps;
                 z[PUMP_CUT_OFF] = (pt.p_sup - p.compensator.p_cut_off) / ps;
