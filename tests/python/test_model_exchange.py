@@ -121,3 +121,33 @@ def test_directional_derivatives_through_fmpy_match_a_difference_quotient(unzipd
         fmu.terminate()
     finally:
         fmu.freeInstance()
+
+
+def test_cvode_through_the_cavitating_position_servo_step(fmu_path, repo_root):
+    """The shipped closed-loop-step scenario (pi_spool loop with a pump; y_ref 0.2 -> 0.7 m at
+    1 s: valve saturated, both chambers cavitating to ~0.1 Pa, rod chamber spiking to ~87 MPa,
+    then a limit cycle) under CVODE in model exchange against co-simulation. Co-simulation
+    at rtol 1e-6 is itself ~2e-5 m off a converged solution (README, Numerics), so CVODE runs
+    at rtol 1e-8 here; the log-volume chamber states carry it through the cavitation floor."""
+    import tomllib
+
+    sc = tomllib.loads((repo_root / "scenarios" / "closed-loop-step.toml").read_text())
+    items = {"supply.model": {"fixed_pump": 2}, "control.mode": {"pi_spool": 3}}
+    start = {k: items[k][v] if k in items else v for k, v in sc["parameters"].items()}
+    start["F_ext"] = 0.0
+    y_ref = np.array([(0.0, 0.2), (1.0, 0.2), (1.0, 0.7), (3.0, 0.7)],
+                     dtype=[("time", float), ("y_ref", float)])
+    common = dict(start_values=start, input=y_ref, stop_time=3.0, output_interval=1e-3,
+                  output=["y", "p_A", "p_B"])
+    cs = fmpy.simulate_fmu(fmu_path, relative_tolerance=1e-6, **common)
+    me = fmpy.simulate_fmu(fmu_path, fmi_type="ModelExchange", relative_tolerance=1e-8,
+                           record_events=False, **common)
+    dy = float(np.max(np.abs(np.interp(cs["time"], me["time"], me["y"]) - cs["y"])))
+    floor = (me["p_A"].min(), cs["p_A"].min())
+    peak = (me["p_B"].max(), cs["p_B"].max())
+    print(f"\nclosed-loop step, CVODE rtol 1e-8 vs co-simulation rtol 1e-6: max|dy| = {dy:.1e} m, "
+          f"min p_A {floor[0]:.4f} vs {floor[1]:.4f} Pa, max p_B {peak[0] / 1e6:.3f} vs "
+          f"{peak[1] / 1e6:.3f} MPa")
+    assert dy < 1e-4
+    assert floor[0] == pytest.approx(floor[1], rel=1e-2) and floor[0] < 1.0
+    assert peak[0] == pytest.approx(peak[1], rel=1e-3) and peak[0] > 80e6
