@@ -788,7 +788,7 @@ pub extern "C" fn fmi2EnterEventMode(c: Component) -> c_int {
     with_instance(c, |inst| inst.enter_event_mode())
 }
 
-/// Writes fmi2EventInfo.
+/// fmi2EventInfo as C lays it out.
 #[repr(C)]
 pub struct CEventInfo {
     pub new_discrete_states_needed: Boolean,

@@ -36,14 +36,20 @@ impl<M: Model> Instance<M> {
         self.check_interface(function, Interface::ModelExchange, mask)
     }
 
-    fn check_len(&self, function: &str, what: &str, given: usize, wanted: usize) -> Status {
+    /// The array length the master passed (nx, ni) against the model's.
+    fn check_len(
+        &self,
+        function: &str,
+        what: &str,
+        given: usize,
+        wanted: usize,
+    ) -> Result<(), Status> {
         if given == wanted {
-            Status::Ok
-        } else {
-            self.error(&format!(
-                "{function}: {what} = {given} does not match this model's {wanted}"
-            ))
+            return Ok(());
         }
+        Err(self.error(&format!(
+            "{function}: {what} = {given} does not match this model's {wanted}"
+        )))
     }
 
     /// Runs `f` on the model with its inputs up to date. In initialization mode on a model
@@ -100,8 +106,8 @@ impl<M: Model> Instance<M> {
         if let Err(s) = self.check_me(f, allowed::SET_STATES) {
             return s;
         }
-        if self.check_len(f, "nx", x.len(), M::STATES.len()) != Status::Ok {
-            return Status::Error;
+        if let Err(s) = self.check_len(f, "nx", x.len(), M::STATES.len()) {
+            return s;
         }
         if let Some(i) = x.iter().position(|v| !v.is_finite()) {
             return self.error(&format!(
@@ -123,8 +129,8 @@ impl<M: Model> Instance<M> {
         if let Err(s) = self.check_me(f, allowed::GET_STATES) {
             return s;
         }
-        if self.check_len(f, "nx", x.len(), M::STATES.len()) != Status::Ok {
-            return Status::Error;
+        if let Err(s) = self.check_len(f, "nx", x.len(), M::STATES.len()) {
+            return s;
         }
         if let Err(s) = self.evaluate(f, |m| m.continuous_states(x)) {
             return s;
@@ -137,8 +143,8 @@ impl<M: Model> Instance<M> {
         if let Err(s) = self.check_me(f, allowed::GET_DERIVATIVES) {
             return s;
         }
-        if self.check_len(f, "nx", dx.len(), M::STATES.len()) != Status::Ok {
-            return Status::Error;
+        if let Err(s) = self.check_len(f, "nx", dx.len(), M::STATES.len()) {
+            return s;
         }
         if let Err(s) = self.evaluate(f, |m| m.state_derivatives(dx)) {
             return s;
@@ -151,8 +157,8 @@ impl<M: Model> Instance<M> {
         if let Err(s) = self.check_me(f, allowed::GET_STATES) {
             return s;
         }
-        if self.check_len(f, "ni", z.len(), M::EVENT_INDICATORS.len()) != Status::Ok {
-            return Status::Error;
+        if let Err(s) = self.check_len(f, "ni", z.len(), M::EVENT_INDICATORS.len()) {
+            return s;
         }
         if let Err(s) = self.evaluate(f, |m| m.event_indicators(z)) {
             return s;
@@ -167,8 +173,8 @@ impl<M: Model> Instance<M> {
         if let Err(s) = self.check_me(f, allowed::GET_NOMINALS) {
             return s;
         }
-        if self.check_len(f, "nx", nominals.len(), M::STATES.len()) != Status::Ok {
-            return Status::Error;
+        if let Err(s) = self.check_len(f, "nx", nominals.len(), M::STATES.len()) {
+            return s;
         }
         if self.phase == Phase::Instantiated {
             for (n, s) in nominals.iter_mut().zip(M::STATES) {
