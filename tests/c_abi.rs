@@ -918,7 +918,9 @@ fn model_exchange_misuse_is_refused_with_a_message_and_changes_nothing() {
         assert_eq!(after, x);
         assert_eq!((me.set_time)(c, f64::INFINITY), ERROR);
         assert!(
-            last().contains("fmi2SetTime: time = inf is not finite"),
+            last().contains(
+                "fmi2SetTime: time = inf s must be finite and not before startTime = 0 s"
+            ),
             "{}",
             last()
         );

@@ -16,7 +16,9 @@
 //!
 //! Invariants checked after every call (a violation panics, which libFuzzer reports as a crash):
 //! - every returned status is one of fmi2OK..fmi2Fatal (0..=4), never fmi2Pending;
-//! - fmi2GetReal returning fmi2OK wrote every requested value, and each is finite;
+//! - fmi2GetReal returning fmi2OK wrote every requested value, and each is finite; so did the
+//!   model-exchange getters (states, derivatives, event indicators, nominals > 0, directional
+//!   derivatives), and fmi2NewDiscreteStates asks for no further iteration and no time event;
 //! - fmi2Instantiate returns an instance exactly when its arguments are valid;
 //! - an FMU state made by this FMU can always be restored (fmi2SetFMUstate returns fmi2OK),
 //!   and its serialization deserializes again (fmi2DeSerializeFMUstate returns fmi2OK);
@@ -46,7 +48,7 @@ use libfuzzer_sys::fuzz_target;
 use servo_cylinder::fmi2::ffi::{self, CallbackFunctions, Component, FmuState};
 use servo_cylinder::fmi2::instance::Instance;
 use servo_cylinder::fmi2::state_blob::fnv1a;
-use servo_cylinder::fmi2::{Causality, EnumVariable, Model, Variable};
+use servo_cylinder::fmi2::{Causality, EnumVariable, Model, StateVariable, Variable};
 use servo_cylinder::ExportedModel;
 
 const INSTANTIATION_TOKEN: &str = <ExportedModel as Model>::INSTANTIATION_TOKEN;
@@ -54,6 +56,9 @@ const INSTANTIATION_TOKEN: &str = <ExportedModel as Model>::INSTANTIATION_TOKEN;
 const VARIABLES: &[Variable] = <ExportedModel as Model>::VARIABLES;
 /// Enumeration parameters (FMI Integer), by value reference.
 const ENUMS: &[EnumVariable] = <ExportedModel as Model>::ENUM_VARIABLES;
+/// Continuous states (model exchange), in state-vector order.
+const STATES: &[StateVariable] = <ExportedModel as Model>::STATES;
+const N_INDICATORS: usize = <ExportedModel as Model>::EVENT_INDICATORS.len();
 
 const MAX_OPS: usize = 64;
 const N_COMPONENTS: usize = 3;
@@ -1424,6 +1429,187 @@ fn unsupported(g: &mut Gen, w: &mut World, tgt: &Target) {
     assert_ne!(s, OK, "an unsupported function returned fmi2OK");
 }
 
+/// The array length a model-exchange call passes: mostly right, sometimes off by one or 0.
+fn me_len(g: &mut Gen, n: usize) -> usize {
+    match g.below(16) {
+        0 => 0,
+        1 => n + 1,
+        2 => n.saturating_sub(1),
+        _ => n,
+    }
+}
+
+fn assert_finite(function: &str, s: c_int, values: &[f64]) {
+    if s == OK {
+        assert!(
+            values.iter().all(|v| v.is_finite()),
+            "{function} returned fmi2OK with a non-finite value: {values:?}"
+        );
+    }
+}
+
+/// One model-exchange call, or a forward-Euler step (get x, dx; set t, x) that moves an
+/// instance along in continuous time; on a co-simulation instance all are refused.
+fn model_exchange(g: &mut Gen, w: &mut World, tgt: &Target) {
+    let c = tgt.ptr(w);
+    let nx = STATES.len();
+    let null = g.one_in(32);
+    let mut buf = vec![f64::NAN; nx.max(N_INDICATORS) + 1];
+    let out = |buf: &mut Vec<f64>| if null { null_mut() } else { buf.as_mut_ptr() };
+    match g.below(12) {
+        0 => {
+            let t = if g.one_in(8) {
+                g.any_f64()
+            } else {
+                tgt.live(w).map_or(0.0, |i| w.comps[i].t) + g.ratio() * 1e-3
+            };
+            trace!("fmi2SetTime({tgt:?}, {t:e})");
+            st("fmi2SetTime", fmi!("fmi2SetTime", ffi::fmi2SetTime(c, t)));
+        }
+        1 => {
+            let mut x = vec![0.0; nx + 1];
+            // SAFETY: x holds nx + 1 elements.
+            st("fmi2GetContinuousStates", fmi!("fmi2GetContinuousStates", unsafe {
+                ffi::fmi2GetContinuousStates(c, x.as_mut_ptr(), nx)
+            }));
+            for v in x.iter_mut() {
+                match g.below(8) {
+                    0 => *v = g.any_f64(),
+                    1 => *v *= 1.0 + 0.1 * (g.ratio() - 0.5),
+                    _ => {}
+                }
+            }
+            let n = me_len(g, nx);
+            trace!("fmi2SetContinuousStates({tgt:?}, {x:?}, {n})");
+            let p = if null { null() } else { x.as_ptr() };
+            // SAFETY: p is NULL or holds nx + 1 elements.
+            st("fmi2SetContinuousStates", fmi!("fmi2SetContinuousStates", unsafe {
+                ffi::fmi2SetContinuousStates(c, p, n)
+            }));
+        }
+        2 => {
+            let n = me_len(g, nx);
+            // SAFETY: buf holds more than n elements (or the pointer is NULL).
+            let s = st("fmi2GetDerivatives", fmi!("fmi2GetDerivatives", unsafe {
+                ffi::fmi2GetDerivatives(c, out(&mut buf), n)
+            }));
+            assert_finite("fmi2GetDerivatives", s, &buf[..n]);
+        }
+        3 => {
+            let n = me_len(g, N_INDICATORS);
+            // SAFETY: buf holds more than n elements (or the pointer is NULL).
+            let s = st("fmi2GetEventIndicators", fmi!("fmi2GetEventIndicators", unsafe {
+                ffi::fmi2GetEventIndicators(c, out(&mut buf), n)
+            }));
+            assert_finite("fmi2GetEventIndicators", s, &buf[..n]);
+        }
+        4 => {
+            let n = me_len(g, nx);
+            // SAFETY: buf holds more than n elements (or the pointer is NULL).
+            let s = st("fmi2GetContinuousStates", fmi!("fmi2GetContinuousStates", unsafe {
+                ffi::fmi2GetContinuousStates(c, out(&mut buf), n)
+            }));
+            assert_finite("fmi2GetContinuousStates", s, &buf[..n]);
+        }
+        5 => {
+            let n = me_len(g, nx);
+            // SAFETY: buf holds more than n elements (or the pointer is NULL).
+            let s = st("fmi2GetNominalsOfContinuousStates", fmi!("fmi2GetNominalsOfContinuousStates", unsafe {
+                ffi::fmi2GetNominalsOfContinuousStates(c, out(&mut buf), n)
+            }));
+            assert_finite("fmi2GetNominalsOfContinuousStates", s, &buf[..n]);
+            if s == OK {
+                assert!(buf[..n].iter().all(|&v| v > 0.0), "a nominal is not positive: {buf:?}");
+            }
+        }
+        6 => {
+            st("fmi2EnterEventMode", fmi!("fmi2EnterEventMode", ffi::fmi2EnterEventMode(c)));
+        }
+        7 => {
+            let mut info = ffi::CEventInfo {
+                new_discrete_states_needed: 7,
+                terminate_simulation: 7,
+                nominals_of_continuous_states_changed: 7,
+                values_of_continuous_states_changed: 7,
+                next_event_time_defined: 7,
+                next_event_time: f64::NAN,
+            };
+            let p = if null { null_mut() } else { &mut info as *mut ffi::CEventInfo };
+            // SAFETY: p is NULL or points to an fmi2EventInfo.
+            let s = st("fmi2NewDiscreteStates", fmi!("fmi2NewDiscreteStates", unsafe {
+                ffi::fmi2NewDiscreteStates(c, p)
+            }));
+            if s == OK {
+                let i = &info;
+                assert_eq!((i.new_discrete_states_needed, i.terminate_simulation, i.next_event_time_defined), (0, 0, 0));
+                assert!(matches!(i.values_of_continuous_states_changed, 0 | 1));
+            }
+        }
+        8 => {
+            st("fmi2EnterContinuousTimeMode", fmi!("fmi2EnterContinuousTimeMode", ffi::fmi2EnterContinuousTimeMode(c)));
+        }
+        9 => {
+            let (mut a, mut b) = (7, 7);
+            let pa = if null { null_mut() } else { &mut a as *mut c_int };
+            // SAFETY: pa is NULL or points to an fmi2Boolean; so does &mut b.
+            let s = st("fmi2CompletedIntegratorStep", fmi!("fmi2CompletedIntegratorStep", unsafe {
+                ffi::fmi2CompletedIntegratorStep(c, 1, pa, &mut b)
+            }));
+            if s == OK {
+                assert_eq!((a, b), (0, 0));
+            }
+        }
+        10 => {
+            // Unknowns mostly derivatives and outputs, knowns mostly states and inputs.
+            let pick = |g: &mut Gen, unknown: bool| -> u32 {
+                match (g.below(4), unknown) {
+                    (0, _) => g.vr(),
+                    (1, true) => STATES[g.below(nx)].der_vr,
+                    (_, true) => [4u32, 5, 6, 7, 8, 74][g.below(6)],
+                    (1, false) => STATES[g.below(nx)].vr,
+                    (_, false) => [0u32, 1, 2, 3, 72, 73][g.below(6)],
+                }
+            };
+            let (nu, nk) = (g.below(5), g.below(5));
+            let unknowns: Vec<u32> = (0..nu).map(|_| pick(g, true)).collect();
+            let knowns: Vec<u32> = (0..nk).map(|_| pick(g, false)).collect();
+            let seed: Vec<f64> = (0..nk)
+                .map(|_| if g.one_in(8) { g.any_f64() } else { g.ratio() - 0.5 })
+                .collect();
+            let mut res = vec![f64::NAN; nu];
+            trace!("fmi2GetDirectionalDerivative({tgt:?}, {unknowns:?}, {knowns:?}, {seed:?})");
+            let rp = if null { null_mut() } else { res.as_mut_ptr() };
+            // SAFETY: each array holds its count of elements (or is NULL).
+            let s = st("fmi2GetDirectionalDerivative", fmi!("fmi2GetDirectionalDerivative", unsafe {
+                ffi::fmi2GetDirectionalDerivative(c, unknowns.as_ptr(), nu, knowns.as_ptr(), nk, seed.as_ptr(), rp)
+            }));
+            assert_finite("fmi2GetDirectionalDerivative", s, &res);
+        }
+        _ => {
+            // A forward-Euler step of a few microseconds.
+            let (mut x, mut dx) = (vec![0.0; nx], vec![0.0; nx]);
+            // SAFETY: both arrays hold nx elements.
+            let ok = unsafe {
+                st("fmi2GetContinuousStates", fmi!("fmi2GetContinuousStates", ffi::fmi2GetContinuousStates(c, x.as_mut_ptr(), nx))) == OK
+                    && st("fmi2GetDerivatives", fmi!("fmi2GetDerivatives", ffi::fmi2GetDerivatives(c, dx.as_mut_ptr(), nx))) == OK
+            };
+            if let (true, Some(i)) = (ok, tgt.live(w)) {
+                let h = [1e-6, 1e-5, 2e-5][g.below(3)];
+                for (xi, d) in x.iter_mut().zip(&dx) {
+                    *xi += h * d;
+                }
+                w.comps[i].t += h;
+                let t = w.comps[i].t;
+                st("fmi2SetTime", fmi!("fmi2SetTime", ffi::fmi2SetTime(c, t)));
+                // SAFETY: x holds nx elements.
+                st("fmi2SetContinuousStates", fmi!("fmi2SetContinuousStates", unsafe {
+                    ffi::fmi2SetContinuousStates(c, x.as_ptr(), nx)
+                }));
+            }
+        }
+    }
+}
+
 fn versions() {
     // SAFETY: static C strings returned by the FMU.
     unsafe {
@@ -1560,11 +1746,12 @@ fuzz_target!(|data: &[u8]| {
                 }
             }
             30 => versions(),
-            _ => {
+            _ if g.one_in(8) => {
                 // Instance-less calls on NULL: all must be refused, none may crash.
                 st("fmi2DoStep", fmi!("fmi2DoStep", ffi::fmi2DoStep(null_mut(), 0.0, 1e-3, 0)));
                 st("fmi2Reset", fmi!("fmi2Reset", ffi::fmi2Reset(null_mut())));
             }
+            _ => model_exchange(&mut g, &mut w, &tgt),
         }
     }
     cleanup(&mut w);

@@ -134,6 +134,8 @@ pub struct Instance<M: Model> {
     input_rates: Vec<f64>,
     /// Scratch for fmi2GetRealOutputDerivatives (no allocation per call).
     output_rates: Vec<f64>,
+    /// Scratch for recomputed outputs, taken only when all are finite (no allocation per call).
+    scratch: Vec<f64>,
     enums: Vec<i32>,
     model: Option<M>,
     start_time: f64,
@@ -221,6 +223,7 @@ impl<M: Model> Instance<M> {
             reals: start_values::<M>(),
             input_rates: vec![f64::NAN; M::VARIABLES.len()],
             output_rates: vec![0.0; M::VARIABLES.len()],
+            scratch: vec![0.0; M::VARIABLES.len()],
             enums: enum_start_values::<M>(),
             model: None,
             start_time: 0.0,
@@ -503,16 +506,34 @@ impl<M: Model> Instance<M> {
 
     /// Recomputes the outputs for the current parameters and inputs: in initialization mode
     /// from a model built for the purpose, afterwards from the model with its inputs updated.
+    /// A non-finite result leaves the previous values in place (model exchange lets the master
+    /// set any finite state, and an FMU state saved afterwards must stay restorable).
     fn refresh_outputs(&mut self) -> Result<(), String> {
-        match self.model.as_mut() {
+        let mut fresh = std::mem::take(&mut self.scratch);
+        fresh.clone_from(&self.reals);
+        let computed = match self.model.as_mut() {
             Some(m) if self.phase != Phase::InitializationMode => {
                 m.set_inputs(&self.reals, &self.input_rates);
-                m.outputs(&mut self.reals);
+                m.outputs(&mut fresh);
+                Ok(())
             }
-            _ => self.build_model()?.outputs(&mut self.reals),
+            _ => self.build_model().map(|m| m.outputs(&mut fresh)),
+        };
+        let result = computed.and_then(|()| {
+            match M::VARIABLES
+                .iter()
+                .find(|v| !fresh[v.vr as usize].is_finite())
+            {
+                Some(v) => Err(format!("{} = {}", v.name, fresh[v.vr as usize])),
+                None => Ok(()),
+            }
+        });
+        if result.is_ok() {
+            std::mem::swap(&mut self.reals, &mut fresh);
+            self.outputs_stale = false;
         }
-        self.outputs_stale = false;
-        Ok(())
+        self.scratch = fresh;
+        result
     }
 
     pub fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Status {

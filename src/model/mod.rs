@@ -820,18 +820,12 @@ impl Model for ServoCylinder {
         let x: [f64; N_STATES] = xs
             .try_into()
             .map_err(|_| "state blob: state vector length")?;
-        let p = &self.sys.p;
         let bad = |what: &str| Err(format!("state blob: {what}"));
+        // Any finite state in any mode: in model exchange the master sets the states, past a
+        // stop until the event that stops them, and perturbed in a held mode for its own
+        // Jacobian; an FMU state taken then must restore.
         if x.iter().any(|v| !v.is_finite()) {
             return bad("a non-finite state");
-        }
-
-        // A spool held at its stop may sit a few ulps past x_max: accept what the FMU makes.
-        if !(0.0..=p.piston.stroke).contains(&x[Y]) || x[X_V].abs() > p.spool.x_max * (1.0 + 1e-9) {
-            return bad("a piston or spool position outside its stroke");
-        }
-        if (!piston.is_sliding() && x[V] != 0.0) || (spool != SpoolMode::Free && x[V_V] != 0.0) {
-            return bad("a velocity that contradicts its stuck or stopped mode");
         }
         if h.is_nan() || h <= 0.0 {
             return bad("a non-positive step size");

@@ -88,8 +88,11 @@ impl<M: Model> Instance<M> {
         if let Err(s) = self.check_me("fmi2SetTime", allowed::SET_TIME) {
             return s;
         }
-        if !t.is_finite() {
-            return self.error(&format!("fmi2SetTime: time = {t} is not finite"));
+        if !(t.is_finite() && t >= self.start_time) {
+            return self.error(&format!(
+                "fmi2SetTime: time = {t} s must be finite and not before startTime = {} s",
+                self.start_time
+            ));
         }
         let Some(model) = self.model.as_mut() else {
             return self.error("fmi2SetTime: no model (internal error)");
@@ -263,6 +266,11 @@ impl<M: Model> Instance<M> {
         dv_unknown: &mut [f64],
     ) -> Status {
         let f = "fmi2GetDirectionalDerivative";
+        if self.interface == Interface::CoSimulation {
+            return self.error(&format!(
+                "{f}: not provided in co-simulation (providesDirectionalDerivative = false in <CoSimulation>; true in <ModelExchange>)"
+            ));
+        }
         if let Err(s) = self.check_me(f, allowed::DIRECTIONAL_DERIVATIVE) {
             return s;
         }
