@@ -1453,9 +1453,9 @@ fn assert_finite(function: &str, s: c_int, values: &[f64]) {
 fn model_exchange(g: &mut Gen, w: &mut World, tgt: &Target) {
     let c = tgt.ptr(w);
     let nx = STATES.len();
-    let null = g.one_in(32);
+    let null_array = g.one_in(32);
     let mut buf = vec![f64::NAN; nx.max(N_INDICATORS) + 1];
-    let out = |buf: &mut Vec<f64>| if null { null_mut() } else { buf.as_mut_ptr() };
+    let out = |buf: &mut Vec<f64>| if null_array { null_mut() } else { buf.as_mut_ptr() };
     match g.below(12) {
         0 => {
             let t = if g.one_in(8) {
@@ -1481,7 +1481,7 @@ fn model_exchange(g: &mut Gen, w: &mut World, tgt: &Target) {
             }
             let n = me_len(g, nx);
             trace!("fmi2SetContinuousStates({tgt:?}, {x:?}, {n})");
-            let p = if null { null() } else { x.as_ptr() };
+            let p = if null_array { null() } else { x.as_ptr() };
             // SAFETY: p is NULL or holds nx + 1 elements.
             st("fmi2SetContinuousStates", fmi!("fmi2SetContinuousStates", unsafe {
                 ffi::fmi2SetContinuousStates(c, p, n)
@@ -1534,7 +1534,7 @@ fn model_exchange(g: &mut Gen, w: &mut World, tgt: &Target) {
                 next_event_time_defined: 7,
                 next_event_time: f64::NAN,
             };
-            let p = if null { null_mut() } else { &mut info as *mut ffi::CEventInfo };
+            let p = if null_array { null_mut() } else { &mut info as *mut ffi::CEventInfo };
             // SAFETY: p is NULL or points to an fmi2EventInfo.
             let s = st("fmi2NewDiscreteStates", fmi!("fmi2NewDiscreteStates", unsafe {
                 ffi::fmi2NewDiscreteStates(c, p)
@@ -1550,7 +1550,7 @@ fn model_exchange(g: &mut Gen, w: &mut World, tgt: &Target) {
         }
         9 => {
             let (mut a, mut b) = (7, 7);
-            let pa = if null { null_mut() } else { &mut a as *mut c_int };
+            let pa = if null_array { null_mut() } else { &mut a as *mut c_int };
             // SAFETY: pa is NULL or points to an fmi2Boolean; so does &mut b.
             let s = st("fmi2CompletedIntegratorStep", fmi!("fmi2CompletedIntegratorStep", unsafe {
                 ffi::fmi2CompletedIntegratorStep(c, 1, pa, &mut b)
@@ -1578,7 +1578,7 @@ fn model_exchange(g: &mut Gen, w: &mut World, tgt: &Target) {
                 .collect();
             let mut res = vec![f64::NAN; nu];
             trace!("fmi2GetDirectionalDerivative({tgt:?}, {unknowns:?}, {knowns:?}, {seed:?})");
-            let rp = if null { null_mut() } else { res.as_mut_ptr() };
+            let rp = if null_array { null_mut() } else { res.as_mut_ptr() };
             // SAFETY: each array holds its count of elements (or is NULL).
             let s = st("fmi2GetDirectionalDerivative", fmi!("fmi2GetDirectionalDerivative", unsafe {
                 ffi::fmi2GetDirectionalDerivative(c, unknowns.as_ptr(), nu, knowns.as_ptr(), nk, seed.as_ptr(), rp)

@@ -195,6 +195,10 @@ pub trait Model: Sized + Send + 'static {
     /// Enumeration parameters, indexed by (Integer) value reference.
     const ENUM_VARIABLES: &'static [EnumVariable];
     const DEFAULT_TOLERANCE: f64;
+    /// Continuous states of model exchange, in state-vector order.
+    const STATES: &'static [StateVariable];
+    /// Event indicators of model exchange: (name, description).
+    const EVENT_INDICATORS: &'static [(&'static str, &'static str)];
 
     /// Builds the model from the variables' values (each already within its own limits):
     /// checks the constraints between variables and sets up the initial state at `start_time`.
@@ -223,11 +227,6 @@ pub trait Model: Sized + Send + 'static {
         t_end: f64,
         event: EventSink,
     ) -> Result<(), StepFailure>;
-    /// Continuous states of model exchange, in state-vector order.
-    const STATES: &'static [StateVariable];
-    /// Event indicators of model exchange: (name, description).
-    const EVENT_INDICATORS: &'static [(&'static str, &'static str)];
-
     // Model exchange: the master integrates the states; the model's modes stay frozen between
     // events, so within continuous time the derivatives are smooth functions of (t, x).
     /// Sets the model time [s] (fmi2SetTime); finite, checked by the caller.
