@@ -22,7 +22,7 @@ use std::time::Instant;
 
 use servo_cylinder::fmi2::ffi::{self, CallbackFunctions};
 use servo_cylinder::fmi2::instance::Instance;
-use servo_cylinder::fmi2::{Model, Status};
+use servo_cylinder::fmi2::{Interface, Model, Status};
 use servo_cylinder::model::{variables, InputTrack, Inputs, N_STATES};
 use servo_cylinder::solver::HybridSystem;
 use servo_cylinder::ExportedModel as M;
@@ -333,7 +333,8 @@ fn run_api(api: &Api, cfg: &Cfg, traj: &mut Vec<f64>, mut per_step: Option<&mut 
 /// An initialized `Instance` (the code behind the C ABI), for statistics and RK4.
 fn rlib_instance(cfg: &Cfg) -> Instance<M> {
     let mut inst =
-        Instance::<M>::new(M::INSTANTIATION_TOKEN, None, None, false).unwrap_or_else(|e| die(&e.1));
+        Instance::<M>::new(Interface::CoSimulation, M::INSTANTIATION_TOKEN, None, None, false)
+            .unwrap_or_else(|e| die(&e.1));
     let st = |s: Status, w: &str| {
         if s > Status::Warning {
             die(&format!("{w}: {s:?}"))
