@@ -263,3 +263,23 @@ fn an_end_stop_reached_in_continuous_time_waits_for_the_event_and_then_projects(
     assert_eq!(me.get_derivatives(&mut dx), Status::Ok);
     assert_eq!((dx[4], dx[5]), (0.0, 0.0));
 }
+
+#[test]
+fn a_master_stopping_exactly_on_the_stop_still_gets_the_switch() {
+    // CVODE's root finder may return y = stroke to the last digit, where the indicator is 0
+    // and "past the stop" is not yet true: the FMU switches all the same.
+    let mut me = me_at(&[], &[], 1.023);
+    let n = M::STATES.len();
+    let mut x = vec![0.0; n];
+    assert_eq!(me.get_continuous_states(&mut x), Status::Ok);
+    x[4] = 0.3;
+    assert_eq!(me.set_continuous_states(&x), Status::Ok);
+    assert_eq!(me.enter_event_mode(), Status::Ok);
+    assert!(
+        me.new_discrete_states()
+            .unwrap()
+            .values_of_continuous_states_changed
+    );
+    assert_eq!(me.get_continuous_states(&mut x), Status::Ok);
+    assert_eq!((x[4], x[5]), (0.3, 0.0), "held at the stop");
+}

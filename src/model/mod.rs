@@ -35,6 +35,10 @@ pub const V_D: usize = state::CONTROL_V_D;
 pub const N_STATES: usize = variables::N_STATES;
 /// Event indicators of model exchange (their meaning: modelDescription/variables.txt).
 pub const N_INDICATORS: usize = variables::N_EVENT_INDICATORS;
+/// How far past the master's event point [s, per second of model time] model exchange looks
+/// for a switching surface it has reached: far above CVODE's root tolerance (~1e-14 s),
+/// far below any time scale of the model.
+const EVENT_LOOKAHEAD_S: f64 = 1e-9;
 
 /// Input values at one instant.
 #[derive(Clone, Copy, Debug, Default)]
@@ -775,10 +779,26 @@ impl Model for ServoCylinder {
 
     fn update_discrete_states(&mut self, event: EventSink) -> bool {
         let before = self.x;
-        if let Some(switch) = self.sys.settle(self.t, &mut self.x) {
-            if let Some(e) = event {
-                e(self.t, &switch.to_string());
+        let mut switch = self.sys.settle(self.t, &mut self.x);
+        if switch.is_none() {
+            // The master locates a crossing to within its own tolerance and may stop on either
+            // side of it (CVODE stopped with y = stroke to the last digit): look a moment ahead
+            // along the trajectory, so that a surface reached is switched now and not left to
+            // be crossed unseen from an indicator that starts at zero. The states move by
+            // dt·dx, about 1e-9 of their change per second.
+            let dt = EVENT_LOOKAHEAD_S * (1.0 + self.t.abs());
+            let dx = self.derivatives_at(self.t, &self.x);
+            let mut ahead = self.x;
+            for (a, d) in ahead.iter_mut().zip(&dx) {
+                *a += dt * d;
             }
+            let mut sys = self.sys.clone();
+            if let Some(s) = sys.settle(self.t + dt, &mut ahead) {
+                (self.sys, self.x, switch) = (sys, ahead, Some(s));
+            }
+        }
+        if let (Some(s), Some(e)) = (switch, event) {
+            e(self.t, &s.to_string());
         }
         self.x
             .iter()

@@ -72,6 +72,17 @@ def test_cvode_agrees_with_co_simulation(fmu_path, cs):
     assert dy < 2e-6 and dp < 2e-4 and dt < 1e-6
 
 
+def test_the_plain_call_runs_the_default_experiment(fmu_path, cs):
+    """`simulate_fmu(fmu, fmi_type="ModelExchange")` with no options (CVODE at fmpy's
+    defaults, 2 ms output): CVODE stops at the end stop with y = stroke to the last digit,
+    on the surface; the FMU still switches there (it looks a moment ahead)."""
+    me = fmpy.simulate_fmu(fmu_path, fmi_type="ModelExchange")
+    dy = float(np.max(np.abs(np.interp(cs["time"], me["time"], me["y"]) - cs["y"]))) / STROKE
+    print(f"\nplain call: max|dy|/stroke = {dy:.1e}")
+    assert me["y"].max() <= STROKE * (1 + 1e-12) and me["y"][-1] == STROKE
+    assert dy < 2e-6
+
+
 def test_forward_euler_agrees_with_co_simulation(fmu_path, cs):
     h = 2e-5
     me = fmpy.simulate_fmu(fmu_path, fmi_type="ModelExchange", solver="Euler",
