@@ -187,7 +187,10 @@ fn tolerate_caught() -> bool {
 macro_rules! fmi {
     ($name:literal, $e:expr) => {{
         IN_CALL.with(|c| c.set(true));
-        let r = $e;
+        // SAFETY: every component the harness passes is live, NULL or a foreign (non-FMU)
+        // pointer, never a freed one; pointer arguments point at buffers of their lengths.
+        #[allow(unused_unsafe)]
+        let r = unsafe { $e };
         IN_CALL.with(|c| c.set(false));
         trace!("    {} -> {:?}", $name, r);
         if let Some(msg) = CAUGHT.with(|c| c.borrow_mut().take()) {

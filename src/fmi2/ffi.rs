@@ -97,7 +97,10 @@ fn guard<T>(on_panic: T, f: impl FnOnce() -> T) -> T {
 
 /// Resolves the component pointer and runs `f` on the instance; a NULL or foreign pointer is
 /// refused, and a panic puts the instance into the Error state with a log line.
-fn with_instance(c: Component, f: impl FnOnce(&mut Instance<M>) -> Status) -> c_int {
+///
+/// # Safety
+/// `c` is NULL or a pointer fmi2Instantiate returned and fmi2FreeInstance has not freed.
+unsafe fn with_instance(c: Component, f: impl FnOnce(&mut Instance<M>) -> Status) -> c_int {
     if c.is_null() {
         return Status::Error as c_int;
     }
@@ -303,8 +306,10 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
     })
 }
 
+/// # Safety
+/// C ABI: `c` is NULL or a live instance of this FMU; pointers as in FMI 2.0 §2.1.5.
 #[no_mangle]
-pub extern "C" fn fmi2SetupExperiment(
+pub unsafe extern "C" fn fmi2SetupExperiment(
     c: Component,
     tolerance_defined: Boolean,
     tolerance: f64,
@@ -321,23 +326,31 @@ pub extern "C" fn fmi2SetupExperiment(
     })
 }
 
+/// # Safety
+/// C ABI: `c` is NULL or a live instance of this FMU; pointers as in FMI 2.0 §2.1.5.
 #[no_mangle]
-pub extern "C" fn fmi2EnterInitializationMode(c: Component) -> c_int {
+pub unsafe extern "C" fn fmi2EnterInitializationMode(c: Component) -> c_int {
     with_instance(c, |inst| inst.enter_initialization_mode())
 }
 
+/// # Safety
+/// C ABI: `c` is NULL or a live instance of this FMU; pointers as in FMI 2.0 §2.1.5.
 #[no_mangle]
-pub extern "C" fn fmi2ExitInitializationMode(c: Component) -> c_int {
+pub unsafe extern "C" fn fmi2ExitInitializationMode(c: Component) -> c_int {
     with_instance(c, |inst| inst.exit_initialization_mode())
 }
 
+/// # Safety
+/// C ABI: `c` is NULL or a live instance of this FMU; pointers as in FMI 2.0 §2.1.5.
 #[no_mangle]
-pub extern "C" fn fmi2Terminate(c: Component) -> c_int {
+pub unsafe extern "C" fn fmi2Terminate(c: Component) -> c_int {
     with_instance(c, |inst| inst.terminate())
 }
 
+/// # Safety
+/// C ABI: `c` is NULL or a live instance of this FMU; pointers as in FMI 2.0 §2.1.5.
 #[no_mangle]
-pub extern "C" fn fmi2Reset(c: Component) -> c_int {
+pub unsafe extern "C" fn fmi2Reset(c: Component) -> c_int {
     with_instance(c, |inst| inst.reset())
 }
 
@@ -501,8 +514,10 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: Component, state: *mut FmuState) -> 
     })
 }
 
+/// # Safety
+/// C ABI: `c` is NULL or a live instance of this FMU; pointers as in FMI 2.0 §2.1.5.
 #[no_mangle]
-pub extern "C" fn fmi2SetFMUstate(c: Component, state: FmuState) -> c_int {
+pub unsafe extern "C" fn fmi2SetFMUstate(c: Component, state: FmuState) -> c_int {
     with_instance(c, |inst| {
         if let Err(s) = inst.check_phase("fmi2SetFMUstate", allowed::STATE) {
             return s;
@@ -706,13 +721,17 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     })
 }
 
+/// # Safety
+/// C ABI: `c` is NULL or a live instance of this FMU; pointers as in FMI 2.0 §2.1.5.
 #[no_mangle]
-pub extern "C" fn fmi2DoStep(c: Component, t: f64, h: f64, _no_set_prior: Boolean) -> c_int {
+pub unsafe extern "C" fn fmi2DoStep(c: Component, t: f64, h: f64, _no_set_prior: Boolean) -> c_int {
     with_instance(c, |inst| inst.do_step(t, h))
 }
 
+/// # Safety
+/// C ABI: `c` is NULL or a live instance of this FMU; pointers as in FMI 2.0 §2.1.5.
 #[no_mangle]
-pub extern "C" fn fmi2CancelStep(c: Component) -> c_int {
+pub unsafe extern "C" fn fmi2CancelStep(c: Component) -> c_int {
     with_instance(c, |inst| {
         inst.error("fmi2CancelStep: no asynchronous step is running (fmi2DoStep never returns fmi2Pending)")
     })
@@ -743,39 +762,61 @@ fn status_query<T>(inst: &Instance<M>, function: &str, value: *mut T, answer: Op
     }
 }
 
+/// # Safety
+/// C ABI: `c` is NULL or a live instance of this FMU; pointers as in FMI 2.0 §2.1.5.
 #[no_mangle]
-pub extern "C" fn fmi2GetStatus(c: Component, kind: c_int, value: *mut c_int) -> c_int {
+pub unsafe extern "C" fn fmi2GetStatus(c: Component, kind: c_int, value: *mut c_int) -> c_int {
     with_instance(c, |inst| {
         let answer = (kind == FMI2_DO_STEP_STATUS).then(|| if inst.terminated() { Status::Discard } else { Status::Ok } as c_int);
         status_query(inst, "fmi2GetStatus", value, answer)
     })
 }
 
+/// # Safety
+/// C ABI: `c` is NULL or a live instance of this FMU; pointers as in FMI 2.0 §2.1.5.
 #[no_mangle]
-pub extern "C" fn fmi2GetRealStatus(c: Component, kind: c_int, value: *mut f64) -> c_int {
+pub unsafe extern "C" fn fmi2GetRealStatus(c: Component, kind: c_int, value: *mut f64) -> c_int {
     with_instance(c, |inst| {
         let answer = (kind == FMI2_LAST_SUCCESSFUL_TIME).then(|| inst.last_successful_time());
         status_query(inst, "fmi2GetRealStatus", value, answer)
     })
 }
 
+/// # Safety
+/// C ABI: `c` is NULL or a live instance of this FMU; pointers as in FMI 2.0 §2.1.5.
 #[no_mangle]
-pub extern "C" fn fmi2GetIntegerStatus(c: Component, _kind: c_int, value: *mut c_int) -> c_int {
+pub unsafe extern "C" fn fmi2GetIntegerStatus(
+    c: Component,
+    _kind: c_int,
+    value: *mut c_int,
+) -> c_int {
     with_instance(c, |inst| {
         status_query(inst, "fmi2GetIntegerStatus", value, None)
     })
 }
 
+/// # Safety
+/// C ABI: `c` is NULL or a live instance of this FMU; pointers as in FMI 2.0 §2.1.5.
 #[no_mangle]
-pub extern "C" fn fmi2GetBooleanStatus(c: Component, kind: c_int, value: *mut Boolean) -> c_int {
+pub unsafe extern "C" fn fmi2GetBooleanStatus(
+    c: Component,
+    kind: c_int,
+    value: *mut Boolean,
+) -> c_int {
     with_instance(c, |inst| {
         let answer = (kind == FMI2_TERMINATED).then(|| inst.terminated() as Boolean);
         status_query(inst, "fmi2GetBooleanStatus", value, answer)
     })
 }
 
+/// # Safety
+/// C ABI: `c` is NULL or a live instance of this FMU; pointers as in FMI 2.0 §2.1.5.
 #[no_mangle]
-pub extern "C" fn fmi2GetStringStatus(c: Component, _kind: c_int, value: *mut FmiString) -> c_int {
+pub unsafe extern "C" fn fmi2GetStringStatus(
+    c: Component,
+    _kind: c_int,
+    value: *mut FmiString,
+) -> c_int {
     with_instance(c, |inst| {
         status_query(inst, "fmi2GetStringStatus", value, None)
     })
@@ -783,8 +824,10 @@ pub extern "C" fn fmi2GetStringStatus(c: Component, _kind: c_int, value: *mut Fm
 
 // Model exchange (FMI 2.0 §3.2): the master integrates; see instance/model_exchange.rs.
 
+/// # Safety
+/// C ABI: `c` is NULL or a live instance of this FMU; pointers as in FMI 2.0 §2.1.5.
 #[no_mangle]
-pub extern "C" fn fmi2EnterEventMode(c: Component) -> c_int {
+pub unsafe extern "C" fn fmi2EnterEventMode(c: Component) -> c_int {
     with_instance(c, |inst| inst.enter_event_mode())
 }
 
@@ -832,8 +875,10 @@ pub unsafe extern "C" fn fmi2NewDiscreteStates(c: Component, info: *mut CEventIn
     })
 }
 
+/// # Safety
+/// C ABI: `c` is NULL or a live instance of this FMU; pointers as in FMI 2.0 §2.1.5.
 #[no_mangle]
-pub extern "C" fn fmi2EnterContinuousTimeMode(c: Component) -> c_int {
+pub unsafe extern "C" fn fmi2EnterContinuousTimeMode(c: Component) -> c_int {
     with_instance(c, |inst| inst.enter_continuous_time_mode())
 }
 
@@ -868,8 +913,10 @@ pub unsafe extern "C" fn fmi2CompletedIntegratorStep(
     })
 }
 
+/// # Safety
+/// C ABI: `c` is NULL or a live instance of this FMU; pointers as in FMI 2.0 §2.1.5.
 #[no_mangle]
-pub extern "C" fn fmi2SetTime(c: Component, time: f64) -> c_int {
+pub unsafe extern "C" fn fmi2SetTime(c: Component, time: f64) -> c_int {
     with_instance(c, |inst| inst.set_time(time))
 }
 

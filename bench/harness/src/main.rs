@@ -100,9 +100,9 @@ type FInstantiate = unsafe extern "C" fn(
     c_int,
 ) -> Comp;
 type FFree = unsafe extern "C" fn(Comp);
-type FSetup = extern "C" fn(Comp, c_int, f64, f64, c_int, f64) -> c_int;
-type FMode = extern "C" fn(Comp) -> c_int;
-type FDoStep = extern "C" fn(Comp, f64, f64, c_int) -> c_int;
+type FSetup = unsafe extern "C" fn(Comp, c_int, f64, f64, c_int, f64) -> c_int;
+type FMode = unsafe extern "C" fn(Comp) -> c_int;
+type FDoStep = unsafe extern "C" fn(Comp, f64, f64, c_int) -> c_int;
 type FGetReal = unsafe extern "C" fn(Comp, *const c_uint, usize, *mut f64) -> c_int;
 type FSetReal = unsafe extern "C" fn(Comp, *const c_uint, usize, *const f64) -> c_int;
 type FSetInteger = unsafe extern "C" fn(Comp, *const c_uint, usize, *const c_int) -> c_int;
@@ -785,7 +785,8 @@ fn main() {
             let mut t = 0.0;
             let mut k = 0u64;
             for _ in 0..a.warm {
-                ok((api.do_step)(c, t, h, 1), "fmi2DoStep");
+                // SAFETY: c is the live instance made above.
+                ok(unsafe { (api.do_step)(c, t, h, 1) }, "fmi2DoStep");
                 k += 1;
                 t = k as f64 * h;
             }
@@ -793,7 +794,8 @@ fn main() {
             for _ in 0..a.reps.max(1) {
                 let t0 = Instant::now();
                 for _ in 0..a.n {
-                    ok((api.do_step)(c, t, h, 1), "fmi2DoStep");
+                    // SAFETY: c is the live instance made above.
+                    ok(unsafe { (api.do_step)(c, t, h, 1) }, "fmi2DoStep");
                     k += 1;
                     t = k as f64 * h;
                 }
