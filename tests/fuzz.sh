@@ -40,5 +40,9 @@ printf '\x00\x03\x00\x05\x07\x03\x00\x02\x00\x00\x01\x01\x00\x01\x01\x00\x03\x01
     >"$corpus/seed-two-instances"
 
 cd fuzz
+# Every input that once crashed, hung or broke an invariant (fuzz/regressions/, named after
+# what it found) is replayed first and must pass; then the campaign.
+RUSTC_BOOTSTRAP=1 cargo fuzz run fmi_calls --release regressions -- \
+    -runs=0 -timeout=10
 RUSTC_BOOTSTRAP=1 cargo fuzz run fmi_calls --release -- \
     -runs="$runs" -max_len=4096 -timeout=10 -print_final_stats=1 "$@"
