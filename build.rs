@@ -8,34 +8,48 @@ include!("src/fmi2/log_categories.rs");
 
 const SOURCE: &str = "modelDescription/variables.txt";
 
-/// A unit: name, SI base-unit exponents (kg m s rad), display unit with its factor.
-type Unit = (&'static str, [i32; 4], Option<(&'static str, f64)>);
+/// A unit: name, SI base-unit exponents (kg m s A rad), display unit with its factor.
+type Unit = (&'static str, [i32; 5], Option<(&'static str, f64)>);
 
 const UNITS: &[Unit] = &[
-    ("1", [0, 0, 0, 0], None),
-    ("m", [0, 1, 0, 0], Some(("mm", 1000.0))),
-    ("m/s", [0, 1, -1, 0], None),
-    ("Pa", [1, -1, -2, 0], Some(("bar", 1e-5))),
-    ("m3/s", [0, 3, -1, 0], Some(("L/min", 60000.0))),
-    ("N", [1, 1, -2, 0], None),
-    ("kg", [1, 0, 0, 0], None),
-    ("m2", [0, 2, 0, 0], None),
-    ("m3", [0, 3, 0, 0], None),
-    ("rad/s", [0, 0, -1, 1], None),
-    ("kg/m3", [1, -3, 0, 0], None),
-    ("m2/s", [0, 2, -1, 0], None),
-    ("N.s/m", [1, 0, -1, 0], None),
-    ("m3/(s.Pa)", [-1, 4, 1, 0], None),
-    ("1/m", [0, -1, 0, 0], None),
-    ("1/(m.s)", [0, -1, -1, 0], None),
-    ("s/m", [0, -1, 1, 0], None),
-    ("1/s", [0, 0, -1, 0], None),
-    ("s", [0, 0, 1, 0], None),
-    ("W", [1, 2, -3, 0], None),
-    ("N/m", [1, 0, -2, 0], None),
-    ("m/s2", [0, 1, -2, 0], None),
-    ("Pa/s", [1, -1, -3, 0], None),
-    ("m.s", [0, 1, 1, 0], None),
+    ("1", [0, 0, 0, 0, 0], None),
+    ("m", [0, 1, 0, 0, 0], Some(("mm", 1000.0))),
+    ("m/s", [0, 1, -1, 0, 0], None),
+    ("Pa", [1, -1, -2, 0, 0], Some(("bar", 1e-5))),
+    ("m3/s", [0, 3, -1, 0, 0], Some(("L/min", 60000.0))),
+    ("N", [1, 1, -2, 0, 0], None),
+    ("kg", [1, 0, 0, 0, 0], None),
+    ("m2", [0, 2, 0, 0, 0], None),
+    ("m3", [0, 3, 0, 0, 0], None),
+    ("rad/s", [0, 0, -1, 0, 1], None),
+    ("kg/m3", [1, -3, 0, 0, 0], None),
+    ("m2/s", [0, 2, -1, 0, 0], None),
+    ("N.s/m", [1, 0, -1, 0, 0], None),
+    ("m3/(s.Pa)", [-1, 4, 1, 0, 0], None),
+    ("1/m", [0, -1, 0, 0, 0], None),
+    ("1/(m.s)", [0, -1, -1, 0, 0], None),
+    ("s/m", [0, -1, 1, 0, 0], None),
+    ("1/s", [0, 0, -1, 0, 0], None),
+    ("s", [0, 0, 1, 0, 0], None),
+    ("W", [1, 2, -3, 0, 0], None),
+    ("N/m", [1, 0, -2, 0, 0], None),
+    ("m/s2", [0, 1, -2, 0, 0], None),
+    ("Pa/s", [1, -1, -3, 0, 0], None),
+    ("m.s", [0, 1, 1, 0, 0], None),
+    ("A", [0, 0, 0, 1, 0], None),
+    ("A/s", [0, 0, -1, 1, 0], None),
+    ("A.s", [0, 0, 1, 1, 0], None),
+    ("rad", [0, 0, 0, 0, 1], None),
+    ("rad/s2", [0, 0, -2, 0, 1], None),
+    ("Wb", [1, 2, -2, -1, 0], None),
+    ("V", [1, 2, -3, -1, 0], None),
+    ("Ohm", [1, 2, -3, -2, 0], None),
+    ("H", [1, 2, -2, -2, 0], None),
+    ("Hz", [0, 0, -1, 0, 0], None),
+    ("N.m/A", [1, 2, -2, -1, 0], None),
+    ("N.m/rad", [1, 2, -2, 0, -1], None),
+    ("N.m.s/rad", [1, 2, -1, 0, -1], None),
+    ("kg.m2", [1, 2, 0, 0, 0], None),
 ];
 
 /// An enumeration type: name and items (name, description), valued 1, 2, ...
@@ -390,7 +404,7 @@ fn main() {
     let _ = writeln!(x, "  <UnitDefinitions>");
     for (name, e, display) in UNITS {
         let mut base = String::new();
-        for (exp, n) in e.iter().zip(["kg", "m", "s", "rad"]) {
+        for (exp, n) in e.iter().zip(["kg", "m", "s", "A", "rad"]) {
             if *exp != 0 {
                 let _ = write!(base, r#" {n}="{exp}""#);
             }

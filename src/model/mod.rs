@@ -2,16 +2,20 @@
 //! outputs (equations in docs/model.md). Knows no FMI beyond the variable table.
 
 pub mod params;
+pub mod valve;
 pub mod variables;
 
 use crate::components::chamber::Fluid;
 use crate::components::controller::saturate_with_anti_windup;
 use crate::components::piston::PistonMode;
 use crate::components::spool_dynamics::SpoolMode;
+use crate::components::spool_valve::SpoolValve;
+use crate::components::valves::{Ports, ValveModel};
 use crate::fmi2::state_blob::{Reader, Writer};
 use crate::fmi2::{EnumVariable, EventSink, Model, StateVariable, StepFailure, Variable};
 use crate::solver::{HybridSystem, Rosenbrock, Stats};
 use params::{Control, Params, Supply};
+use valve::{gather, scatter, with_member, Valve};
 use variables::{indicator, state, vr};
 
 // State indices, from the state table of modelDescription/variables.txt (units there).
@@ -129,12 +133,16 @@ pub struct Dynamics {
     pub inputs: InputTrack,
     pub spool_mode: SpoolMode,
     pub piston_mode: PistonMode,
+    /// The valve member in use with its own modes (valve.model).
+    pub valve: Valve,
 }
 
 /// A mode switch, described only when someone listens (no allocation on the hot path).
 #[derive(Clone, Copy, Debug)]
 pub struct ModeSwitch {
     spool: (SpoolMode, SpoolMode),
+    /// A valve member other than the ideal servovalve switched (a stop or a drive phase).
+    valve: bool,
     piston: (PistonMode, PistonMode),
     /// Piston position [m] and applied force [N] at the switch.
     y: f64,
@@ -144,6 +152,12 @@ pub struct ModeSwitch {
 impl std::fmt::Display for ModeSwitch {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let ((s0, s1), (p0, p1)) = (self.spool, self.piston);
+        if self.valve {
+            write!(f, "valve stop or drive phase")?;
+            if s0 != s1 || p0 != p1 {
+                write!(f, ", ")?;
+            }
+        }
         if s0 != s1 {
             write!(f, "spool {s0:?} -> {s1:?}")?;
             if p0 != p1 {
@@ -173,6 +187,8 @@ struct Point {
     v: f64,
     /// Pressure at port P [Pa].
     p_sup: f64,
+    /// The valve's four port pressures [Pa].
+    ports: Ports,
     /// Valve command applied [1] and the integrator rate of the controller [m].
     u: f64,
     e_rate: f64,
@@ -232,7 +248,14 @@ impl Dynamics {
             }
         };
         let (p_a, p_b) = (p.fluid.pressure(x[S_A]), p.fluid.pressure(x[S_B]));
-        let f = p.valve.flows(x[X_V], p_sup, i.p_t, p_a, p_b);
+        let ports = Ports {
+            p_s: p_sup,
+            p_t: i.p_t,
+            p_a,
+            p_b,
+        };
+        let f = with_member!(&self.valve, m, slots => m.flows(&gather(x, slots), &ports),
+            ideal => p.valve.flows(x[X_V], p_sup, i.p_t, p_a, p_b));
         Point {
             i,
             p_a,
@@ -240,6 +263,7 @@ impl Dynamics {
             y,
             v,
             p_sup,
+            ports,
             u,
             e_rate,
             u_raw,
@@ -287,9 +311,9 @@ impl Dynamics {
         let pump = self.p.supply != Supply::IdealSource;
         let ctrl = self.p.control;
         let own_motion = !self.p.motion_input;
-        [
-            true,
-            true,
+        let mut active = [
+            false,
+            false,
             true,
             true,
             own_motion,
@@ -300,7 +324,42 @@ impl Dynamics {
             ctrl != Control::OpenLoop,
             ctrl == Control::PidFeedforward,
             ctrl == Control::PidFeedforward,
-        ]
+            false,
+            false,
+            false,
+            false,
+            false,
+            false,
+            false,
+            false,
+            false,
+            false,
+            false,
+            false,
+            false,
+            false,
+            false,
+            false,
+            false,
+            false,
+            false,
+        ];
+        for &k in self.valve.slots() {
+            active[k] = true;
+        }
+        active
+    }
+
+    /// The main stage of the valve in use (its edges meter the cylinder's flows) and its
+    /// spool's stroke [m].
+    fn main_stage(&self) -> (SpoolValve, f64) {
+        match &self.valve {
+            Valve::IdealServo => (self.p.valve, self.p.spool.x_max),
+            Valve::Proportional(v) => (v.stage, v.spool.x_max),
+            Valve::Solenoid(v) => (v.stage, v.x_max),
+            Valve::Ehsv(v) => (v.stage, v.spool.x_max),
+            Valve::PilotOperated(v) => (v.main.stage, v.main.x_max),
+        }
     }
 
     /// The pressure level of this configuration [Pa], for scales.
@@ -318,15 +377,22 @@ impl HybridSystem<N_STATES> for Dynamics {
     fn rhs(&self, t: f64, x: &[f64; N_STATES], dx: &mut [f64; N_STATES]) {
         let p = &self.p;
         let pt = self.point(t, x);
-        // Spool, second order with stroke limits.
-        (dx[X_V], dx[V_V]) = match self.spool_mode {
-            SpoolMode::Free => (
-                x[V_V],
-                p.spool
-                    .acceleration(p.spool.reference(pt.u), x[X_V], x[V_V]),
-            ),
-            _ => (0.0, 0.0),
-        };
+        // Spool, second order with stroke limits; or the valve member's own dynamics.
+        with_member!(&self.valve, m, slots => {
+            let xm = gather(x, slots);
+            let mut dm = xm.map(|_| 0.0);
+            m.rhs(pt.u, &pt.ports, &xm, &mut dm);
+            scatter(dx, slots, &dm);
+        }, ideal => {
+            (dx[X_V], dx[V_V]) = match self.spool_mode {
+                SpoolMode::Free => (
+                    x[V_V],
+                    p.spool
+                        .acceleration(p.spool.reference(pt.u), x[X_V], x[V_V]),
+                ),
+                _ => (0.0, 0.0),
+            };
+        });
         // Chambers, eq. 2.1b,c; leakage A → B.
         let v_a = p.v_a0 + p.a_a * pt.y;
         let v_b = p.v_b0 + p.a_b * (p.piston.stroke - pt.y);
@@ -368,11 +434,14 @@ impl HybridSystem<N_STATES> for Dynamics {
 
     fn events(&self, t: f64, x: &[f64; N_STATES], g: &mut dyn FnMut(f64)) {
         let pt = self.point(t, x);
-        let x_ref = self.p.spool.reference(pt.u);
-        self.p
-            .spool
-            .events(self.spool_mode, x[X_V], x_ref, &mut |v| {
-                g(v / self.p.spool.x_max)
+        with_member!(&self.valve, m, slots => m.events(t, pt.u, &pt.ports, &gather(x, slots), g),
+            ideal => {
+                let x_ref = self.p.spool.reference(pt.u);
+                self.p
+                    .spool
+                    .events(self.spool_mode, x[X_V], x_ref, &mut |v| {
+                        g(v / self.p.spool.x_max)
+                    });
             });
         if self.p.motion_input {
             return;
@@ -402,13 +471,22 @@ impl HybridSystem<N_STATES> for Dynamics {
 
     fn settle(&mut self, t: f64, x: &mut [f64; N_STATES]) -> Option<ModeSwitch> {
         let (spool0, piston0) = (self.spool_mode, self.piston_mode);
-        let x_ref = self.p.spool.reference(self.point(t, x).u);
-        let (mut xv, mut vv) = (x[X_V], x[V_V]);
-        self.spool_mode = self
-            .p
-            .spool
-            .settle(self.spool_mode, &mut xv, &mut vv, x_ref);
-        (x[X_V], x[V_V]) = (xv, vv);
+        let pt = self.point(t, x);
+        let valve_switched = with_member!(&mut self.valve, m, slots => {
+            let mut xm = gather(x, slots);
+            let switched = m.settle(t, pt.u, &pt.ports, &mut xm);
+            scatter(x, slots, &xm);
+            switched
+        }, ideal => {
+            let x_ref = self.p.spool.reference(pt.u);
+            let (mut xv, mut vv) = (x[X_V], x[V_V]);
+            self.spool_mode = self
+                .p
+                .spool
+                .settle(self.spool_mode, &mut xv, &mut vv, x_ref);
+            (x[X_V], x[V_V]) = (xv, vv);
+            false
+        });
         let f_app = self.point(t, x).f_app;
         let (mut y, mut v) = (x[Y], x[V]);
         if !self.p.motion_input {
@@ -420,16 +498,20 @@ impl HybridSystem<N_STATES> for Dynamics {
         }
         let switch = ModeSwitch {
             spool: (spool0, self.spool_mode),
+            valve: valve_switched,
             piston: (piston0, self.piston_mode),
             y,
             f_app,
         };
-        (spool0 != self.spool_mode || piston0 != self.piston_mode).then_some(switch)
+        (valve_switched || spool0 != self.spool_mode || piston0 != self.piston_mode)
+            .then_some(switch)
     }
 
     fn admissible(&self, x: &[f64; N_STATES]) -> bool {
-        // Every finite log volume is a positive pressure: nothing to exclude.
+        // Every finite log volume is a positive pressure: nothing to exclude but what the
+        // valve member excludes (a flapper at a nozzle, a non-positive pilot pressure).
         x.iter().all(|v| v.is_finite())
+            && with_member!(&self.valve, m, slots => m.admissible(&gather(x, slots)), ideal => true)
     }
 
     fn scale(&self) -> [f64; N_STATES] {
@@ -442,7 +524,7 @@ impl HybridSystem<N_STATES> for Dynamics {
         // Log-volume states: a change of s by ps/β is a change of p by ps in the liquid; near
         // the cavitation floor the same change of s is a small relative change of p.
         let pf = ps / self.p.fluid.beta;
-        [
+        let mut scale = [
             s.x_max,
             s.x_max * s.omega,
             pf,
@@ -455,7 +537,40 @@ impl HybridSystem<N_STATES> for Dynamics {
             stroke,
             stroke,
             vs,
-        ]
+            // The valve members' own states: filled below.
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+        ];
+        // Every member's scales, also of those not in use (the model-exchange nominals are
+        // the same at every valve.model); the main spool's from the member in use.
+        let p = &self.p;
+        scatter(&mut scale, &valve::SOLENOID_STATES, &p.solenoid.scale());
+        scatter(&mut scale, &valve::EHSV_STATES, &p.ehsv.scale());
+        scatter(&mut scale, &valve::PILOT_STATES, &p.pilot.scale());
+        let main = with_member!(&self.valve, m, slots => {
+            let sm = m.scale();
+            let k = slots.iter().position(|&i| i == X_V).expect("every member has a main spool");
+            [sm[k], sm[k + 1]]
+        }, ideal => [s.x_max, s.x_max * s.omega]);
+        (scale[X_V], scale[V_V]) = (main[0], main[1]);
+        scale
     }
 
     fn active(&self) -> [bool; N_STATES] {
@@ -472,17 +587,26 @@ impl Dynamics {
         use indicator::*;
         z.fill(-1.0);
         let (p, pt) = (&self.p, self.point(t, x));
-        let x_max = p.spool.x_max;
-        let x_ref = p.spool.reference(pt.u);
-        let spool_slots: &[usize] = match self.spool_mode {
-            SpoolMode::Free => &[SPOOL_UPPER, SPOOL_LOWER],
-            SpoolMode::AtMax => &[SPOOL_UPPER],
-            SpoolMode::AtMin => &[SPOOL_LOWER],
-        };
-        let mut k = 0;
-        p.spool.events(self.spool_mode, x[X_V], x_ref, &mut |g| {
-            z[spool_slots[k]] = g / x_max;
-            k += 1;
+        let (stage, x_max) = self.main_stage();
+        with_member!(&self.valve, m, slots => {
+            // The member's event functions in their order (fixed within its modes).
+            let mut k = 0;
+            m.events(t, pt.u, &pt.ports, &gather(x, slots), &mut |g| {
+                z[VALVE_G1 + k] = g;
+                k += 1;
+            });
+        }, ideal => {
+            let x_ref = p.spool.reference(pt.u);
+            let spool_slots: &[usize] = match self.spool_mode {
+                SpoolMode::Free => &[SPOOL_UPPER, SPOOL_LOWER],
+                SpoolMode::AtMax => &[SPOOL_UPPER],
+                SpoolMode::AtMin => &[SPOOL_LOWER],
+            };
+            let mut k = 0;
+            p.spool.events(self.spool_mode, x[X_V], x_ref, &mut |g| {
+                z[spool_slots[k]] = g / x_max;
+                k += 1;
+            });
         });
         if !p.motion_input {
             let piston = &p.piston;
@@ -507,11 +631,15 @@ impl Dynamics {
                 k += 1;
             });
         }
-        let v = &p.valve;
-        z[VALVE_EDGE_PA] = (x[X_V] - v.overlap_pa) / x_max;
-        z[VALVE_EDGE_AT] = (-x[X_V] - v.overlap_at) / x_max;
-        z[VALVE_EDGE_PB] = (-x[X_V] - v.overlap_pb) / x_max;
-        z[VALVE_EDGE_BT] = (x[X_V] - v.overlap_bt) / x_max;
+        // The EHSV's spool B meters the B side; every other main stage is one spool.
+        let x_b = match self.valve {
+            Valve::Ehsv(_) => x[state::EHSV_X_B],
+            _ => x[X_V],
+        };
+        z[VALVE_EDGE_PA] = (x[X_V] - stage.overlap_pa) / x_max;
+        z[VALVE_EDGE_AT] = (-x[X_V] - stage.overlap_at) / x_max;
+        z[VALVE_EDGE_PB] = (-x_b - stage.overlap_pb) / x_max;
+        z[VALVE_EDGE_BT] = (x_b - stage.overlap_bt) / x_max;
         let integrating = match p.control {
             Control::OpenLoop => false,
             Control::PidFeedforward => p.pid.ki != 0.0,
@@ -539,11 +667,10 @@ impl Dynamics {
 
     /// Piston speed at full opening and full supply drop [m/s]: the natural velocity scale.
     fn velocity_scale(&self) -> f64 {
-        let p = &self.p;
-        let o = p.valve.orifice;
-        let q_max =
-            o.cd * p.valve.w_a * p.spool.x_max * (2.0 * self.pressure_scale() / o.rho).sqrt();
-        (q_max / p.a_a).max(1e-6)
+        let (stage, x_max) = self.main_stage();
+        let o = stage.orifice;
+        let q_max = o.cd * stage.w_a * x_max * (2.0 * self.pressure_scale() / o.rho).sqrt();
+        (q_max / self.p.a_a).max(1e-6)
     }
 }
 
@@ -594,6 +721,15 @@ impl ServoCylinder {
         r[vr::Q_RELIEF] = q_relief;
         r[vr::P_HYD] = (pt.p_sup - pt.i.p_t) * q_pump;
         r[vr::Q_P] = pt.q_p;
+        (r[vr::I_COIL_A], r[vr::I_COIL_B], r[vr::X_PILOT]) = match &sys.valve {
+            Valve::IdealServo | Valve::Proportional(_) => (0.0, 0.0, 0.0),
+            Valve::Solenoid(_) => (x[state::SOLENOID_I_1], x[state::SOLENOID_I_2], 0.0),
+            Valve::Ehsv(v) => (v.current(pt.u), 0.0, v.flapper(x[state::EHSV_THETA])),
+            Valve::PilotOperated(v) => {
+                let (i_a, i_b) = v.currents(&gather(x, &valve::PILOT_STATES));
+                (i_a, i_b, x[state::PILOT_X_P])
+            }
+        };
         let dx = self.derivatives_at(t, x);
         for (k, s) in variables::STATES.iter().enumerate() {
             (r[s.vr as usize], r[s.der_vr as usize]) = (x[k], dx[k]);
@@ -643,6 +779,7 @@ impl Model for ServoCylinder {
         };
         let mut sys = Dynamics {
             p,
+            valve: Valve::from_params(&p),
             inputs: InputTrack::from_values(start_time, reals, &vec![f64::NAN; reals.len()]),
             spool_mode: SpoolMode::Free,
             piston_mode: if p.motion_input {
@@ -654,6 +791,9 @@ impl Model for ServoCylinder {
         if p.motion_input {
             (x[Y], x[V]) = imposed(&sys, &x);
         }
+        // The valve member at rest with zero command at the initial port pressures.
+        let ports = sys.point(start_time, &x).ports;
+        with_member!(&sys.valve, m, slots => scatter(&mut x, slots, &m.rest(&ports)), ideal => ());
         sys.settle(start_time, &mut x);
         if let Some(i) = x.iter().position(|v| !v.is_finite()) {
             return Err(format!(
@@ -811,6 +951,7 @@ impl Model for ServoCylinder {
         w.f64s(&self.x);
         w.u8(self.sys.spool_mode as u8);
         w.u8(self.sys.piston_mode as u8);
+        self.sys.valve.save(w);
         w.f64(self.solver.h);
         // A Jacobian that overflowed is never used again (the next step recomputes it at the
         // same point): store it as absent so that the blob stays finite and restorable.
@@ -827,6 +968,8 @@ impl Model for ServoCylinder {
         let spool = SpoolMode::from_u8(r.u8()?).ok_or("state blob holds an unknown spool mode")?;
         let piston =
             PistonMode::from_u8(r.u8()?).ok_or("state blob holds an unknown piston mode")?;
+        let mut valve = self.sys.valve;
+        valve.restore(r)?;
         let h = r.finite("step size")?;
         let jac_age = r.u32()?;
         let mut jac = [[0.0; N_STATES]; N_STATES];
@@ -854,6 +997,7 @@ impl Model for ServoCylinder {
         self.x = x;
         self.sys.spool_mode = spool;
         self.sys.piston_mode = piston;
+        self.sys.valve = valve;
         self.solver.h = h;
         self.solver.jac = jac;
         self.solver.jac_age = jac_age;
