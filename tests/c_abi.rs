@@ -880,7 +880,7 @@ fn model_exchange_misuse_is_refused_with_a_message_and_changes_nothing() {
         // Wrong sizes and NULL arrays.
         assert_eq!((me.get_dx)(c, dx.as_mut_ptr(), 3), ERROR);
         assert!(
-            last().contains("fmi2GetDerivatives: nx = 3 does not match this model's 12"),
+            last().contains("fmi2GetDerivatives: nx = 3 does not match this model's 31"),
             "{}",
             last()
         );

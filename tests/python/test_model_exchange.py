@@ -57,8 +57,8 @@ def test_both_interfaces_are_declared_and_validate(fmu_path, model_description):
     assert md.modelExchange is not None and md.coSimulation is not None
     assert md.modelExchange.modelIdentifier == md.coSimulation.modelIdentifier == "ServoCylinder"
     assert md.modelExchange.providesDirectionalDerivative
-    assert md.numberOfContinuousStates == 12 and len(md.derivatives) == 12
-    assert md.numberOfEventIndicators == 16
+    assert md.numberOfContinuousStates == 31 and len(md.derivatives) == 31
+    assert md.numberOfEventIndicators == 24
     states = [d.variable.derivative for d in md.derivatives]
     assert [s.name for s in states][:6] == [
         "spool.x", "spool.v", "chamber_A.s", "chamber_B.s", "piston.y", "piston.v"]
