@@ -122,6 +122,9 @@ fn main() {
     let mut enums: Vec<EnumType> = Vec::new();
     // Event indicators: (name, description).
     let mut indicators: Vec<(String, String)> = Vec::new();
+    // Variant FMUs: (modelName, enumeration variable, item, defaultExperiment, hidden name
+    // prefixes, description).
+    let mut variants: Vec<(String, String, String, Vec<String>, Vec<String>, String)> = Vec::new();
     for (i, raw) in text.lines().enumerate() {
         let line = i + 1;
         let l = raw.trim();
@@ -152,6 +155,29 @@ fn main() {
                 .split_once('|')
                 .unwrap_or_else(|| fail(line, "expected indicator name | description"));
             indicators.push((name.trim().to_string(), description.trim().to_string()));
+            continue;
+        }
+        if let Some(decl) = l.strip_prefix("variant ") {
+            let f: Vec<&str> = decl.split('|').map(str::trim).collect();
+            let preset = f.get(1).and_then(|p| p.split_once('='));
+            let (Some((var, item)), 5) = (preset, f.len()) else {
+                fail(
+                    line,
+                    "expected variant modelName | enum variable = item | start stop tolerance stepSize | hidden prefixes | description",
+                );
+            };
+            let de: Vec<String> = f[2].split_whitespace().map(String::from).collect();
+            if de.len() != 4 {
+                fail(line, "defaultExperiment = start stop tolerance stepSize");
+            }
+            variants.push((
+                f[0].to_string(),
+                var.trim().to_string(),
+                item.trim().to_string(),
+                de,
+                f[3].split_whitespace().map(String::from).collect(),
+                f[4].to_string(),
+            ));
             continue;
         }
         if let Some(decl) = l.strip_prefix("state ") {
@@ -379,14 +405,26 @@ fn main() {
         h2 & 0xffff_ffff_ffff
     );
 
-    // modelDescription.xml, in the element order of fmi2ModelDescription.xsd.
+    // A modelDescription.xml, in the element order of fmi2ModelDescription.xsd, listing the
+    // variables `shown` lets through (ModelStructure indices are positions in that list).
+    let model_description = |model_name: &str,
+                             guid: &str,
+                             description: &str,
+                             de: &[String],
+                             shown: &dyn Fn(&Var) -> bool|
+     -> String {
+    let listed: Vec<(usize, &Var)> = vars.iter().enumerate().filter(|(_, v)| shown(v)).collect();
+    let mut position = vec![0; vars.len()];
+    for (k, (i, _)) in listed.iter().enumerate() {
+        position[*i] = k + 1;
+    }
     let mut x = String::new();
     let _ = writeln!(x, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
     let _ = writeln!(
         x,
         r#"<fmiModelDescription fmiVersion="2.0" modelName="{}" guid="{guid}" description="{}" generationTool="{} {}" variableNamingConvention="structured" numberOfEventIndicators="{}">"#,
-        xml_escape(&model_name),
-        xml_escape(&description),
+        xml_escape(model_name),
+        xml_escape(description),
         env!("CARGO_PKG_NAME"),
         env!("CARGO_PKG_VERSION"),
         indicators.len()
@@ -436,7 +474,7 @@ fn main() {
         de[0], de[1], de[2], de[3]
     );
     let _ = writeln!(x, "  <ModelVariables>");
-    for v in &vars {
+    for (_, v) in &listed {
         let initial = match v.causality.as_str() {
             "output" | "local" => r#" initial="calculated""#,
             "parameter" => r#" initial="exact""#,
@@ -486,15 +524,16 @@ fn main() {
             let _ = write!(attrs, r#" nominal="{n}" reinit="true""#);
         }
         if let Some(k) = v.derivative_of {
-            let _ = write!(attrs, r#" derivative="{}""#, k + 1);
+            let _ = write!(attrs, r#" derivative="{}""#, position[k]);
         }
         let _ = writeln!(x, "      <Real{attrs}/>\n    </ScalarVariable>");
     }
     let _ = writeln!(x, "  </ModelVariables>");
     let _ = writeln!(x, "  <ModelStructure>");
     // ModelStructure indices are 1-based positions in ModelVariables.
-    let outputs: Vec<usize> = vars
+    let outputs: Vec<usize> = listed
         .iter()
+        .map(|(_, v)| *v)
         .enumerate()
         .filter(|(_, v)| v.causality == "output")
         .map(|(i, _)| i + 1)
@@ -504,8 +543,9 @@ fn main() {
         let _ = writeln!(x, r#"      <Unknown index="{i}"/>"#);
     }
     let _ = writeln!(x, "    </Outputs>");
-    let derivatives: Vec<usize> = vars
+    let derivatives: Vec<usize> = listed
         .iter()
+        .map(|(_, v)| *v)
         .enumerate()
         .filter(|(_, v)| v.derivative_of.is_some())
         .map(|(i, _)| i + 1)
@@ -517,8 +557,9 @@ fn main() {
     let _ = writeln!(x, "    </Derivatives>");
     // The initial unknowns: the calculated outputs, states and derivatives (no calculated
     // parameters), in index order; no dependencies listed (they may depend on every start value).
-    let initial: Vec<usize> = vars
+    let initial: Vec<usize> = listed
         .iter()
+        .map(|(_, v)| *v)
         .enumerate()
         .filter(|(_, v)| matches!(v.causality.as_str(), "output" | "local"))
         .map(|(i, _)| i + 1)
@@ -530,6 +571,45 @@ fn main() {
     let _ = writeln!(x, "    </InitialUnknowns>");
     let _ = writeln!(x, "  </ModelStructure>");
     let _ = writeln!(x, "</fmiModelDescription>");
+    x
+    };
+    let x = model_description(&model_name, &guid, &description, &de, &|_| true);
+    // Each variant: its own GUID and XML, the preset enumeration variable and the hidden
+    // prefixes left out (value references stay those of the table).
+    let mut variant_rows = String::new();
+    let mut variant_xml = Vec::new();
+    for (name, var, item, vde, hidden, vdescription) in &variants {
+        let v = vars
+            .iter()
+            .find(|v| &v.name == var && v.enum_type.is_some())
+            .unwrap_or_else(|| fail(0, &format!("variant {name}: {var} is not an enumeration variable")));
+        let et = &enums[v.enum_type.expect("enumeration")];
+        let k = et
+            .items
+            .iter()
+            .position(|it| &it.0 == item)
+            .unwrap_or_else(|| fail(0, &format!("variant {name}: {item} is not an item of {}", et.name)))
+            + 1;
+        let h = fnv1a(name.as_bytes(), h1 ^ h2);
+        let vguid = format!(
+            "{{{:08x}-{:04x}-{:04x}-{:04x}-{:012x}}}",
+            h >> 32,
+            (h >> 16) & 0xffff,
+            h & 0xffff,
+            h2 >> 48,
+            h1 & 0xffff_ffff_ffff
+        );
+        let shown = |w: &Var| {
+            w.name != *var && !hidden.iter().any(|p| w.name.starts_with(p.as_str()))
+        };
+        variant_xml.push((name.clone(), model_description(name, &vguid, vdescription, vde, &shown)));
+        let _ = writeln!(
+            variant_rows,
+            "    Variant {{ model_name: {name:?}, token: {vguid:?}, enums: &[({}, {k})], model_description: include_str!(concat!(env!(\"OUT_DIR\"), \"/{name}.xml\")), stop_time: {:?} }},",
+            v.vr,
+            number(0, "stopTime", &vde[1])
+        );
+    }
 
     // The Rust table.
     let mut r = String::new();
@@ -709,10 +789,15 @@ fn main() {
         }
         let _ = writeln!(r, "}}");
     }
+    let _ = writeln!(r, "/// The variant FMUs: one per item of a structural enumeration, from this binary.");
+    let _ = writeln!(r, "pub const VARIANTS: &[Variant] = &[\n{variant_rows}];");
     let _ = writeln!(r, "/// modelDescription.xml generated from the same table.");
     let _ = writeln!(r, "pub const MODEL_DESCRIPTION_XML: &str = include_str!(concat!(env!(\"OUT_DIR\"), \"/modelDescription.xml\"));");
 
     let out = std::env::var("OUT_DIR").expect("OUT_DIR");
     std::fs::write(Path::new(&out).join("modelDescription.xml"), x).expect("write XML");
+    for (name, xml) in variant_xml {
+        std::fs::write(Path::new(&out).join(format!("{name}.xml")), xml).expect("write XML");
+    }
     std::fs::write(Path::new(&out).join("variables.rs"), r).expect("write table");
 }

@@ -205,7 +205,11 @@ impl<M: Model> Instance<M> {
         log_sink: Option<LogSink>,
         logging_on: bool,
     ) -> Result<Self, (Option<LogSink>, String)> {
-        if token != M::INSTANTIATION_TOKEN {
+        let presets: &[(u32, i32)] = if token == M::INSTANTIATION_TOKEN {
+            &[]
+        } else if let Some(v) = M::VARIANTS.iter().find(|v| v.token == token) {
+            v.enums
+        } else {
             return Err((
                 log_sink,
                 format!(
@@ -213,6 +217,10 @@ impl<M: Model> Instance<M> {
                     M::INSTANTIATION_TOKEN
                 ),
             ));
+        };
+        let mut enums = enum_start_values::<M>();
+        for &(vr, value) in presets {
+            enums[vr as usize] = value;
         }
         let inst = Instance {
             interface,
@@ -224,7 +232,7 @@ impl<M: Model> Instance<M> {
             input_rates: vec![f64::NAN; M::VARIABLES.len()],
             output_rates: vec![0.0; M::VARIABLES.len()],
             scratch: vec![0.0; M::VARIABLES.len()],
-            enums: enum_start_values::<M>(),
+            enums,
             model: None,
             start_time: 0.0,
             stop_time: None,

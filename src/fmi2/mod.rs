@@ -72,6 +72,20 @@ pub enum Interface {
     CoSimulation,
 }
 
+/// A variant FMU built from the same binary: its own modelDescription.xml (a subset of the
+/// variables, its own DefaultExperiment) and GUID, and the enumeration values its GUID presets
+/// at fmi2Instantiate.
+#[derive(Clone, Copy, Debug)]
+pub struct Variant {
+    pub model_name: &'static str,
+    pub token: &'static str,
+    /// (Integer value reference, value) set at instantiation.
+    pub enums: &'static [(u32, i32)],
+    pub model_description: &'static str,
+    /// Its DefaultExperiment's stop time [s].
+    pub stop_time: f64,
+}
+
 /// One Enumeration parameter (an FMI Integer): values 1..=items.len().
 #[derive(Clone, Copy, Debug)]
 pub struct EnumVariable {
@@ -199,6 +213,8 @@ pub trait Model: Sized + Send + 'static {
     const STATES: &'static [StateVariable];
     /// Event indicators of model exchange: (name, description).
     const EVENT_INDICATORS: &'static [(&'static str, &'static str)];
+    /// Variant FMUs of this binary; fmi2Instantiate accepts their tokens too.
+    const VARIANTS: &'static [Variant] = &[];
 
     /// Builds the model from the variables' values (each already within its own limits):
     /// checks the constraints between variables and sets up the initial state at `start_time`.

@@ -12,7 +12,9 @@ use crate::components::spool_dynamics::SpoolMode;
 use crate::components::spool_valve::SpoolValve;
 use crate::components::valves::{Ports, ValveModel};
 use crate::fmi2::state_blob::{Reader, Writer};
-use crate::fmi2::{EnumVariable, EventSink, Model, StateVariable, StepFailure, Variable};
+use crate::fmi2::{
+    EnumVariable, EventSink, Model, StateVariable, StepFailure, Variable, Variant,
+};
 use crate::solver::{HybridSystem, Rosenbrock, Stats};
 use params::{Control, Params, Supply};
 use valve::{gather, scatter, with_member, Valve};
@@ -758,6 +760,7 @@ impl Model for ServoCylinder {
     const DEFAULT_TOLERANCE: f64 = variables::DEFAULT_TOLERANCE;
     const STATES: &'static [StateVariable] = variables::STATES;
     const EVENT_INDICATORS: &'static [(&'static str, &'static str)] = variables::EVENT_INDICATORS;
+    const VARIANTS: &'static [Variant] = variables::VARIANTS;
 
     fn initialize(
         reals: &[f64],

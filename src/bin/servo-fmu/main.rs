@@ -77,35 +77,49 @@ fn build_cdylib() -> Result<(), String> {
         .ok_or_else(|| "cargo build --release --lib failed".into())
 }
 
-fn package(release_dir: &Path, fmu_dir: &Path) -> Result<PathBuf, String> {
+/// Packages ServoCylinder.fmu and one FMU per variant (ServoCylinder_EHSV.fmu, ...): the same
+/// binary and documentation, each with its own modelDescription.xml. Returns their paths, the
+/// full FMU first.
+fn package(release_dir: &Path, fmu_dir: &Path) -> Result<Vec<PathBuf>, String> {
     build_cdylib()?;
     let so = release_dir.join("libservo_cylinder.so");
     let binary = std::fs::read(&so)
         .map_err(|e| format!("cannot read {}: {e} (build with --release)", so.display()))?;
     std::fs::create_dir_all(fmu_dir).map_err(|e| e.to_string())?;
-    let path = fmu_dir.join(format!("{}.fmu", variables::MODEL_IDENTIFIER));
-    let file = std::fs::File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut zip = zip::ZipWriter::new(file);
-    let opts = zip::write::SimpleFileOptions::default()
-        .compression_method(zip::CompressionMethod::Deflated);
-    let mut add = |name: &str, data: &[u8]| -> Result<(), String> {
-        zip.start_file(name, opts).map_err(|e| e.to_string())?;
-        zip.write_all(data).map_err(|e| e.to_string())
-    };
-    add("modelDescription.xml", MODEL_DESCRIPTION_XML.as_bytes())?;
-    add(
-        &format!("binaries/linux64/{}.so", variables::MODEL_IDENTIFIER),
-        &binary,
-    )?;
-    // FMI 2.0 §2.3: documentation/index.html is the entry point.
-    add("documentation/index.html", doc::index_html().as_bytes())?;
-    add("documentation/model.md", doc::MODEL_MD.as_bytes())?;
-    add(
-        "documentation/parameterisation.md",
-        doc::PARAMETERISATION_MD.as_bytes(),
-    )?;
-    zip.finish().map_err(|e| e.to_string())?;
-    Ok(path)
+    let index = doc::index_html();
+    let fmus = std::iter::once((variables::MODEL_IDENTIFIER, MODEL_DESCRIPTION_XML)).chain(
+        ExportedModel::VARIANTS
+            .iter()
+            .map(|v| (v.model_name, v.model_description)),
+    );
+    let mut paths = Vec::new();
+    for (name, xml) in fmus {
+        let path = fmu_dir.join(format!("{name}.fmu"));
+        let file = std::fs::File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let mut zip = zip::ZipWriter::new(file);
+        let opts = zip::write::SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Deflated);
+        let mut add = |name: &str, data: &[u8]| -> Result<(), String> {
+            zip.start_file(name, opts).map_err(|e| e.to_string())?;
+            zip.write_all(data).map_err(|e| e.to_string())
+        };
+        add("modelDescription.xml", xml.as_bytes())?;
+        // Every variant loads the one binary (its modelIdentifier is the same).
+        add(
+            &format!("binaries/linux64/{}.so", variables::MODEL_IDENTIFIER),
+            &binary,
+        )?;
+        // FMI 2.0 §2.3: documentation/index.html is the entry point.
+        add("documentation/index.html", index.as_bytes())?;
+        add("documentation/model.md", doc::MODEL_MD.as_bytes())?;
+        add(
+            "documentation/parameterisation.md",
+            doc::PARAMETERISATION_MD.as_bytes(),
+        )?;
+        zip.finish().map_err(|e| e.to_string())?;
+        paths.push(path);
+    }
+    Ok(paths)
 }
 
 /// What `run` was asked for.
@@ -381,8 +395,10 @@ fn main() {
             let dir = a.out_dir.clone().unwrap_or_else(|| fmu_dir.clone());
             run_and_write(&s, &dir, a.plot, a.progress)
         }),
-        "package" | "" => package(&release_dir, &fmu_dir).and_then(|fmu| {
-            say!("packaged {}", fmu.display());
+        "package" | "" => package(&release_dir, &fmu_dir).and_then(|fmus| {
+            for fmu in fmus {
+                say!("packaged {}", fmu.display());
+            }
             if sub.is_empty() {
                 run_and_write(&scenario::default_experiment(), &fmu_dir, true, true)
             } else {
