@@ -413,165 +413,166 @@ fn main() {
                              de: &[String],
                              shown: &dyn Fn(&Var) -> bool|
      -> String {
-    let listed: Vec<(usize, &Var)> = vars.iter().enumerate().filter(|(_, v)| shown(v)).collect();
-    let mut position = vec![0; vars.len()];
-    for (k, (i, _)) in listed.iter().enumerate() {
-        position[*i] = k + 1;
-    }
-    let mut x = String::new();
-    let _ = writeln!(x, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
-    let _ = writeln!(
-        x,
-        r#"<fmiModelDescription fmiVersion="2.0" modelName="{}" guid="{guid}" description="{}" generationTool="{} {}" variableNamingConvention="structured" numberOfEventIndicators="{}">"#,
-        xml_escape(model_name),
-        xml_escape(description),
-        env!("CARGO_PKG_NAME"),
-        env!("CARGO_PKG_VERSION"),
-        indicators.len()
-    );
-    // One model behind both interfaces. The FMU never needs fmi2CompletedIntegratorStep (no
-    // delay buffers or dynamic state selection), so the master may skip it.
-    let _ = writeln!(
-        x,
-        r#"  <ModelExchange modelIdentifier="{model_id}" needsExecutionTool="false" completedIntegratorStepNotNeeded="true" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true"/>"#
-    );
-    let _ = writeln!(
-        x,
-        r#"  <CoSimulation modelIdentifier="{model_id}" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="true" maxOutputDerivativeOrder="1" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>"#
-    );
-    let _ = writeln!(x, "  <UnitDefinitions>");
-    for (name, e, display) in UNITS {
-        let mut base = String::new();
-        for (exp, n) in e.iter().zip(["kg", "m", "s", "A", "rad"]) {
-            if *exp != 0 {
-                let _ = write!(base, r#" {n}="{exp}""#);
-            }
+        let listed: Vec<(usize, &Var)> =
+            vars.iter().enumerate().filter(|(_, v)| shown(v)).collect();
+        let mut position = vec![0; vars.len()];
+        for (k, (i, _)) in listed.iter().enumerate() {
+            position[*i] = k + 1;
         }
-        let _ = writeln!(x, r#"    <Unit name="{}">"#, xml_escape(name));
-        let _ = writeln!(x, r#"      <BaseUnit{base}/>"#);
-        if let Some((d, factor)) = display {
+        let mut x = String::new();
+        let _ = writeln!(x, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
+        let _ = writeln!(
+            x,
+            r#"<fmiModelDescription fmiVersion="2.0" modelName="{}" guid="{guid}" description="{}" generationTool="{} {}" variableNamingConvention="structured" numberOfEventIndicators="{}">"#,
+            xml_escape(model_name),
+            xml_escape(description),
+            env!("CARGO_PKG_NAME"),
+            env!("CARGO_PKG_VERSION"),
+            indicators.len()
+        );
+        // One model behind both interfaces. The FMU never needs fmi2CompletedIntegratorStep (no
+        // delay buffers or dynamic state selection), so the master may skip it.
+        let _ = writeln!(
+            x,
+            r#"  <ModelExchange modelIdentifier="{model_id}" needsExecutionTool="false" completedIntegratorStepNotNeeded="true" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true"/>"#
+        );
+        let _ = writeln!(
+            x,
+            r#"  <CoSimulation modelIdentifier="{model_id}" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="true" maxOutputDerivativeOrder="1" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>"#
+        );
+        let _ = writeln!(x, "  <UnitDefinitions>");
+        for (name, e, display) in UNITS {
+            let mut base = String::new();
+            for (exp, n) in e.iter().zip(["kg", "m", "s", "A", "rad"]) {
+                if *exp != 0 {
+                    let _ = write!(base, r#" {n}="{exp}""#);
+                }
+            }
+            let _ = writeln!(x, r#"    <Unit name="{}">"#, xml_escape(name));
+            let _ = writeln!(x, r#"      <BaseUnit{base}/>"#);
+            if let Some((d, factor)) = display {
+                let _ = writeln!(
+                    x,
+                    r#"      <DisplayUnit name="{}" factor="{factor:?}"/>"#,
+                    xml_escape(d)
+                );
+            }
+            let _ = writeln!(x, "    </Unit>");
+        }
+        let _ = writeln!(x, "  </UnitDefinitions>");
+        let _ = writeln!(x, "  <LogCategories>");
+        for (n, d) in LOG_CATEGORIES {
             let _ = writeln!(
                 x,
-                r#"      <DisplayUnit name="{}" factor="{factor:?}"/>"#,
+                r#"    <Category name="{n}" description="{}"/>"#,
                 xml_escape(d)
             );
         }
-        let _ = writeln!(x, "    </Unit>");
-    }
-    let _ = writeln!(x, "  </UnitDefinitions>");
-    let _ = writeln!(x, "  <LogCategories>");
-    for (n, d) in LOG_CATEGORIES {
+        let _ = writeln!(x, "  </LogCategories>");
         let _ = writeln!(
             x,
-            r#"    <Category name="{n}" description="{}"/>"#,
-            xml_escape(d)
+            r#"  <DefaultExperiment startTime="{}" stopTime="{}" tolerance="{}" stepSize="{}"/>"#,
+            de[0], de[1], de[2], de[3]
         );
-    }
-    let _ = writeln!(x, "  </LogCategories>");
-    let _ = writeln!(
-        x,
-        r#"  <DefaultExperiment startTime="{}" stopTime="{}" tolerance="{}" stepSize="{}"/>"#,
-        de[0], de[1], de[2], de[3]
-    );
-    let _ = writeln!(x, "  <ModelVariables>");
-    for (_, v) in &listed {
-        let initial = match v.causality.as_str() {
-            "output" | "local" => r#" initial="calculated""#,
-            "parameter" => r#" initial="exact""#,
-            _ => "",
-        };
-        let _ = writeln!(
-            x,
-            r#"    <ScalarVariable name="{}" valueReference="{}" causality="{}" variability="{}"{initial} description="{}">"#,
-            v.name,
-            v.vr,
-            v.causality,
-            v.variability,
-            xml_escape(&v.description)
-        );
-        if let Some(e) = v.enum_type {
-            // An Integer with min/max rather than an Enumeration: libcosim (0.0.6) does not
-            // list Enumeration variables at all, so a libcosim user could not choose a mode.
-            let et = &enums[e];
-            let k = et
-                .items
-                .iter()
-                .position(|it| Some(&it.0) == v.start.as_ref())
-                .unwrap_or(0)
-                + 1;
+        let _ = writeln!(x, "  <ModelVariables>");
+        for (_, v) in &listed {
+            let initial = match v.causality.as_str() {
+                "output" | "local" => r#" initial="calculated""#,
+                "parameter" => r#" initial="exact""#,
+                _ => "",
+            };
             let _ = writeln!(
                 x,
-                "      <Integer start=\"{k}\" min=\"1\" max=\"{}\"/>\n    </ScalarVariable>",
-                et.items.len()
+                r#"    <ScalarVariable name="{}" valueReference="{}" causality="{}" variability="{}"{initial} description="{}">"#,
+                v.name,
+                v.vr,
+                v.causality,
+                v.variability,
+                xml_escape(&v.description)
             );
-            continue;
+            if let Some(e) = v.enum_type {
+                // An Integer with min/max rather than an Enumeration: libcosim (0.0.6) does not
+                // list Enumeration variables at all, so a libcosim user could not choose a mode.
+                let et = &enums[e];
+                let k = et
+                    .items
+                    .iter()
+                    .position(|it| Some(&it.0) == v.start.as_ref())
+                    .unwrap_or(0)
+                    + 1;
+                let _ = writeln!(
+                    x,
+                    "      <Integer start=\"{k}\" min=\"1\" max=\"{}\"/>\n    </ScalarVariable>",
+                    et.items.len()
+                );
+                continue;
+            }
+            let mut attrs = format!(r#" unit="{}""#, xml_escape(&v.unit));
+            if let Some((_, _, Some((d, _)))) = UNITS.iter().find(|u| u.0 == v.unit) {
+                let _ = write!(attrs, r#" displayUnit="{}""#, xml_escape(d));
+            }
+            if let Some(s) = &v.start {
+                let _ = write!(attrs, r#" start="{s}""#);
+            }
+            if let Some((m, _)) = &v.min {
+                let _ = write!(attrs, r#" min="{m}""#);
+            }
+            if let Some(m) = &v.max {
+                let _ = write!(attrs, r#" max="{m}""#);
+            }
+            if let Some(n) = &v.nominal {
+                // A state the FMU projects at events (v = 0 at a stop, y = stroke, ...).
+                let _ = write!(attrs, r#" nominal="{n}" reinit="true""#);
+            }
+            if let Some(k) = v.derivative_of {
+                let _ = write!(attrs, r#" derivative="{}""#, position[k]);
+            }
+            let _ = writeln!(x, "      <Real{attrs}/>\n    </ScalarVariable>");
         }
-        let mut attrs = format!(r#" unit="{}""#, xml_escape(&v.unit));
-        if let Some((_, _, Some((d, _)))) = UNITS.iter().find(|u| u.0 == v.unit) {
-            let _ = write!(attrs, r#" displayUnit="{}""#, xml_escape(d));
+        let _ = writeln!(x, "  </ModelVariables>");
+        let _ = writeln!(x, "  <ModelStructure>");
+        // ModelStructure indices are 1-based positions in ModelVariables.
+        let outputs: Vec<usize> = listed
+            .iter()
+            .map(|(_, v)| *v)
+            .enumerate()
+            .filter(|(_, v)| v.causality == "output")
+            .map(|(i, _)| i + 1)
+            .collect();
+        let _ = writeln!(x, "    <Outputs>");
+        for i in &outputs {
+            let _ = writeln!(x, r#"      <Unknown index="{i}"/>"#);
         }
-        if let Some(s) = &v.start {
-            let _ = write!(attrs, r#" start="{s}""#);
+        let _ = writeln!(x, "    </Outputs>");
+        let derivatives: Vec<usize> = listed
+            .iter()
+            .map(|(_, v)| *v)
+            .enumerate()
+            .filter(|(_, v)| v.derivative_of.is_some())
+            .map(|(i, _)| i + 1)
+            .collect();
+        let _ = writeln!(x, "    <Derivatives>");
+        for i in &derivatives {
+            let _ = writeln!(x, r#"      <Unknown index="{i}"/>"#);
         }
-        if let Some((m, _)) = &v.min {
-            let _ = write!(attrs, r#" min="{m}""#);
+        let _ = writeln!(x, "    </Derivatives>");
+        // The initial unknowns: the calculated outputs, states and derivatives (no calculated
+        // parameters), in index order; no dependencies listed (they may depend on every start value).
+        let initial: Vec<usize> = listed
+            .iter()
+            .map(|(_, v)| *v)
+            .enumerate()
+            .filter(|(_, v)| matches!(v.causality.as_str(), "output" | "local"))
+            .map(|(i, _)| i + 1)
+            .collect();
+        let _ = writeln!(x, "    <InitialUnknowns>");
+        for i in &initial {
+            let _ = writeln!(x, r#"      <Unknown index="{i}"/>"#);
         }
-        if let Some(m) = &v.max {
-            let _ = write!(attrs, r#" max="{m}""#);
-        }
-        if let Some(n) = &v.nominal {
-            // A state the FMU projects at events (v = 0 at a stop, y = stroke, ...).
-            let _ = write!(attrs, r#" nominal="{n}" reinit="true""#);
-        }
-        if let Some(k) = v.derivative_of {
-            let _ = write!(attrs, r#" derivative="{}""#, position[k]);
-        }
-        let _ = writeln!(x, "      <Real{attrs}/>\n    </ScalarVariable>");
-    }
-    let _ = writeln!(x, "  </ModelVariables>");
-    let _ = writeln!(x, "  <ModelStructure>");
-    // ModelStructure indices are 1-based positions in ModelVariables.
-    let outputs: Vec<usize> = listed
-        .iter()
-        .map(|(_, v)| *v)
-        .enumerate()
-        .filter(|(_, v)| v.causality == "output")
-        .map(|(i, _)| i + 1)
-        .collect();
-    let _ = writeln!(x, "    <Outputs>");
-    for i in &outputs {
-        let _ = writeln!(x, r#"      <Unknown index="{i}"/>"#);
-    }
-    let _ = writeln!(x, "    </Outputs>");
-    let derivatives: Vec<usize> = listed
-        .iter()
-        .map(|(_, v)| *v)
-        .enumerate()
-        .filter(|(_, v)| v.derivative_of.is_some())
-        .map(|(i, _)| i + 1)
-        .collect();
-    let _ = writeln!(x, "    <Derivatives>");
-    for i in &derivatives {
-        let _ = writeln!(x, r#"      <Unknown index="{i}"/>"#);
-    }
-    let _ = writeln!(x, "    </Derivatives>");
-    // The initial unknowns: the calculated outputs, states and derivatives (no calculated
-    // parameters), in index order; no dependencies listed (they may depend on every start value).
-    let initial: Vec<usize> = listed
-        .iter()
-        .map(|(_, v)| *v)
-        .enumerate()
-        .filter(|(_, v)| matches!(v.causality.as_str(), "output" | "local"))
-        .map(|(i, _)| i + 1)
-        .collect();
-    let _ = writeln!(x, "    <InitialUnknowns>");
-    for i in &initial {
-        let _ = writeln!(x, r#"      <Unknown index="{i}"/>"#);
-    }
-    let _ = writeln!(x, "    </InitialUnknowns>");
-    let _ = writeln!(x, "  </ModelStructure>");
-    let _ = writeln!(x, "</fmiModelDescription>");
-    x
+        let _ = writeln!(x, "    </InitialUnknowns>");
+        let _ = writeln!(x, "  </ModelStructure>");
+        let _ = writeln!(x, "</fmiModelDescription>");
+        x
     };
     let x = model_description(&model_name, &guid, &description, &de, &|_| true);
     // Each variant: its own GUID and XML, the preset enumeration variable and the hidden
@@ -582,13 +583,23 @@ fn main() {
         let v = vars
             .iter()
             .find(|v| &v.name == var && v.enum_type.is_some())
-            .unwrap_or_else(|| fail(0, &format!("variant {name}: {var} is not an enumeration variable")));
+            .unwrap_or_else(|| {
+                fail(
+                    0,
+                    &format!("variant {name}: {var} is not an enumeration variable"),
+                )
+            });
         let et = &enums[v.enum_type.expect("enumeration")];
         let k = et
             .items
             .iter()
             .position(|it| &it.0 == item)
-            .unwrap_or_else(|| fail(0, &format!("variant {name}: {item} is not an item of {}", et.name)))
+            .unwrap_or_else(|| {
+                fail(
+                    0,
+                    &format!("variant {name}: {item} is not an item of {}", et.name),
+                )
+            })
             + 1;
         let h = fnv1a(name.as_bytes(), h1 ^ h2);
         let vguid = format!(
@@ -599,10 +610,12 @@ fn main() {
             h2 >> 48,
             h1 & 0xffff_ffff_ffff
         );
-        let shown = |w: &Var| {
-            w.name != *var && !hidden.iter().any(|p| w.name.starts_with(p.as_str()))
-        };
-        variant_xml.push((name.clone(), model_description(name, &vguid, vdescription, vde, &shown)));
+        let shown =
+            |w: &Var| w.name != *var && !hidden.iter().any(|p| w.name.starts_with(p.as_str()));
+        variant_xml.push((
+            name.clone(),
+            model_description(name, &vguid, vdescription, vde, &shown),
+        ));
         let _ = writeln!(
             variant_rows,
             "    Variant {{ model_name: {name:?}, token: {vguid:?}, enums: &[({}, {k})], model_description: include_str!(concat!(env!(\"OUT_DIR\"), \"/{name}.xml\")), stop_time: {:?} }},",
@@ -789,7 +802,10 @@ fn main() {
         }
         let _ = writeln!(r, "}}");
     }
-    let _ = writeln!(r, "/// The variant FMUs: one per item of a structural enumeration, from this binary.");
+    let _ = writeln!(
+        r,
+        "/// The variant FMUs: one per item of a structural enumeration, from this binary."
+    );
     let _ = writeln!(r, "pub const VARIANTS: &[Variant] = &[\n{variant_rows}];");
     let _ = writeln!(r, "/// modelDescription.xml generated from the same table.");
     let _ = writeln!(r, "pub const MODEL_DESCRIPTION_XML: &str = include_str!(concat!(env!(\"OUT_DIR\"), \"/modelDescription.xml\"));");

@@ -79,7 +79,11 @@ fn ideal_servo_datasheet_reproduces_the_geometric_valve_and_the_rated_flow_law()
         ("valve.f_3dB", sheet.f_3db),
     ];
     let mut geo = Sim::new(&geo_values, 1e-8);
-    let mut ds = Sim::with_modes(&[("valve.parameterisation", DATASHEET)], &sheet_values, 1e-8);
+    let mut ds = Sim::with_modes(
+        &[("valve.parameterisation", DATASHEET)],
+        &sheet_values,
+        1e-8,
+    );
     let mut worst: f64 = 0.0;
     for k in 1..=500 {
         let t = k as f64 * 1e-3;
@@ -224,4 +228,58 @@ fn pilot_operated_fmu_state_restores_the_pwm_phase_bit_identically() {
     let mut again = Vec::new();
     s.run(t0 + 0.01, 1e-4, |s| again.push(s.get("x_pilot").to_bits()));
     assert_eq!(first, again);
+}
+
+#[test]
+fn a_variant_guid_presets_its_valve_model() {
+    use servo_cylinder::fmi2::instance::Instance;
+    use servo_cylinder::fmi2::{Interface, Model};
+    use servo_cylinder::ExportedModel as M;
+    let valve_model = M::ENUM_VARIABLES
+        .iter()
+        .find(|e| e.name == "valve.model")
+        .expect("valve.model")
+        .vr;
+    let names: Vec<_> = M::VARIANTS.iter().map(|v| v.model_name).collect();
+    assert_eq!(
+        names,
+        [
+            "ServoCylinder_IdealServo",
+            "ServoCylinder_Proportional",
+            "ServoCylinder_Solenoid",
+            "ServoCylinder_EHSV",
+            "ServoCylinder_PilotOperated"
+        ]
+    );
+    for (v, item) in
+        M::VARIANTS
+            .iter()
+            .zip([IDEAL_SERVO, PROPORTIONAL, SOLENOID, EHSV, PILOT_OPERATED])
+    {
+        let mut inst = Instance::<M>::new(Interface::CoSimulation, v.token, None, None, false)
+            .map_err(|e| e.1)
+            .expect("variant");
+        assert_eq!(inst.enter_initialization_mode(), Status::Ok);
+        let mut k = [0];
+        assert_eq!(inst.get_integer(&[valve_model], &mut k), Status::Ok);
+        assert_eq!(k[0], item, "{}", v.model_name);
+        assert!(v
+            .model_description
+            .contains(&format!("guid=\"{}\"", v.token)));
+        assert!(!v.model_description.contains("name=\"valve.model\""));
+    }
+    // The full FMU's GUID leaves the default (ideal_servo).
+    let mut inst = Instance::<M>::new(
+        Interface::CoSimulation,
+        M::INSTANTIATION_TOKEN,
+        None,
+        None,
+        false,
+    )
+    .map_err(|e| e.1)
+    .expect("full");
+    assert_eq!(inst.enter_initialization_mode(), Status::Ok);
+    let mut k = [0];
+    assert_eq!(inst.get_integer(&[valve_model], &mut k), Status::Ok);
+    assert_eq!(k[0], IDEAL_SERVO);
 }

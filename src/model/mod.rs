@@ -12,9 +12,7 @@ use crate::components::spool_dynamics::SpoolMode;
 use crate::components::spool_valve::SpoolValve;
 use crate::components::valves::{Ports, ValveModel};
 use crate::fmi2::state_blob::{Reader, Writer};
-use crate::fmi2::{
-    EnumVariable, EventSink, Model, StateVariable, StepFailure, Variable, Variant,
-};
+use crate::fmi2::{EnumVariable, EventSink, Model, StateVariable, StepFailure, Variable, Variant};
 use crate::solver::{HybridSystem, Rosenbrock, Stats};
 use params::{Control, Params, Supply};
 use valve::{gather, scatter, with_member, Valve};
@@ -437,14 +435,14 @@ impl HybridSystem<N_STATES> for Dynamics {
     fn events(&self, t: f64, x: &[f64; N_STATES], g: &mut dyn FnMut(f64)) {
         let pt = self.point(t, x);
         with_member!(&self.valve, m, slots => m.events(t, pt.u, &pt.ports, &gather(x, slots), g),
-            ideal => {
-                let x_ref = self.p.spool.reference(pt.u);
-                self.p
-                    .spool
-                    .events(self.spool_mode, x[X_V], x_ref, &mut |v| {
-                        g(v / self.p.spool.x_max)
-                    });
-            });
+        ideal => {
+            let x_ref = self.p.spool.reference(pt.u);
+            self.p
+                .spool
+                .events(self.spool_mode, x[X_V], x_ref, &mut |v| {
+                    g(v / self.p.spool.x_max)
+                });
+        });
         if self.p.motion_input {
             return;
         }

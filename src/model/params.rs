@@ -164,7 +164,11 @@ impl Params {
         );
         // The physical members keep their component defaults except for the figures exposed
         // as parameters; every edge sees the FMU's fluid.
-        let fluid_edge = |o: Orifice| Orifice { rho, nu: r[vr::FLUID_NU], ..o };
+        let fluid_edge = |o: Orifice| Orifice {
+            rho,
+            nu: r[vr::FLUID_NU],
+            ..o
+        };
         let mut solenoid = SolenoidValve::default();
         solenoid.stage.orifice = fluid_edge(solenoid.stage.orifice);
         let w = r[vr::VALVE_SOLENOID_W];

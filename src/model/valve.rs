@@ -146,7 +146,8 @@ impl Valve {
     /// parameters rebuilt it).
     pub fn restore(&mut self, r: &mut Reader) -> Result<(), String> {
         let mode = |r: &mut Reader| -> Result<SpoolMode, String> {
-            SpoolMode::from_u8(r.u8()?).ok_or_else(|| "state blob holds an unknown valve mode".into())
+            SpoolMode::from_u8(r.u8()?)
+                .ok_or_else(|| "state blob holds an unknown valve mode".into())
         };
         match self {
             Valve::IdealServo => {}
