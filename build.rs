@@ -76,6 +76,17 @@ struct Var {
     derivative_of: Option<usize>,
 }
 
+/// A variant FMU: its modelName, the enumeration variable its GUID presets and the item, its
+/// DefaultExperiment, the name prefixes it leaves out, its description.
+struct VariantDecl {
+    name: String,
+    var: String,
+    item: String,
+    de: Vec<String>,
+    hidden: Vec<String>,
+    description: String,
+}
+
 fn fail(line: usize, msg: &str) -> ! {
     panic!("{SOURCE}:{line}: {msg}");
 }
@@ -122,9 +133,7 @@ fn main() {
     let mut enums: Vec<EnumType> = Vec::new();
     // Event indicators: (name, description).
     let mut indicators: Vec<(String, String)> = Vec::new();
-    // Variant FMUs: (modelName, enumeration variable, item, defaultExperiment, hidden name
-    // prefixes, description).
-    let mut variants: Vec<(String, String, String, Vec<String>, Vec<String>, String)> = Vec::new();
+    let mut variants: Vec<VariantDecl> = Vec::new();
     for (i, raw) in text.lines().enumerate() {
         let line = i + 1;
         let l = raw.trim();
@@ -170,14 +179,14 @@ fn main() {
             if de.len() != 4 {
                 fail(line, "defaultExperiment = start stop tolerance stepSize");
             }
-            variants.push((
-                f[0].to_string(),
-                var.trim().to_string(),
-                item.trim().to_string(),
+            variants.push(VariantDecl {
+                name: f[0].to_string(),
+                var: var.trim().to_string(),
+                item: item.trim().to_string(),
                 de,
-                f[3].split_whitespace().map(String::from).collect(),
-                f[4].to_string(),
-            ));
+                hidden: f[3].split_whitespace().map(String::from).collect(),
+                description: f[4].to_string(),
+            });
             continue;
         }
         if let Some(decl) = l.strip_prefix("state ") {
@@ -579,7 +588,15 @@ fn main() {
     // prefixes left out (value references stay those of the table).
     let mut variant_rows = String::new();
     let mut variant_xml = Vec::new();
-    for (name, var, item, vde, hidden, vdescription) in &variants {
+    for VariantDecl {
+        name,
+        var,
+        item,
+        de: vde,
+        hidden,
+        description: vdescription,
+    } in &variants
+    {
         let v = vars
             .iter()
             .find(|v| &v.name == var && v.enum_type.is_some())

@@ -21,6 +21,9 @@ use crate::fmi2::state_blob::{Reader, Writer};
 
 /// The member in use, with its discrete state (stop modes, PWM phases). The ideal servovalve's
 /// spool mode stays in [`super::Dynamics::spool_mode`], as before the family existed.
+// One per instance, copied only where the model copies its Dynamics (model exchange's event
+// look-ahead): inline keeps that copy allocation-free, which a Box would not.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug)]
 pub enum Valve {
     IdealServo,
