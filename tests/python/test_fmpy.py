@@ -21,7 +21,8 @@ from fmpy.simulation import instantiate_fmu
 from fmpy.validation import validate_fmu
 
 OUTPUTS = ["y", "v", "p_A", "p_B", "q_A", "q_B", "x_v", "F_f",
-           "u_valve", "y_d", "p_supply", "q_pump", "q_relief", "P_hyd", "q_P", "F_rod"]
+           "u_valve", "y_d", "p_supply", "q_pump", "q_relief", "P_hyd", "q_P", "F_rod",
+           "i_coil_a", "i_coil_b", "x_pilot"]
 STROKE = 0.3        # cylinder.stroke start value [m]
 P_S = 21e6          # p_S start value [Pa]
 P_T = 1e5           # p_T start value [Pa]
@@ -172,7 +173,11 @@ def test_plot_result_renders_to_file(fmu_path, tmp_path):
 
     r = fmpy.simulate_fmu(fmu_path)
     out = tmp_path / "servo_default.png"
-    fmpy.util.plot_result(r, filename=str(out))
+    # plot_result stacks one subplot per output with plotly's default spacing, which allows at
+    # most 18 rows; the FMU has 19 outputs (the valve family's coil currents and pilot
+    # position among them, 0 with the default valve): plot the cylinder's.
+    names = [n for n in r.dtype.names[1:] if n not in ("i_coil_a", "i_coil_b", "x_pilot")]
+    fmpy.util.plot_result(r, names=names, filename=str(out))
     data = out.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n", "not a PNG file"
     assert len(data) > 10_000, f"suspiciously small plot ({len(data)} bytes)"
