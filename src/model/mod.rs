@@ -311,39 +311,23 @@ impl Dynamics {
         let pump = self.p.supply != Supply::IdealSource;
         let ctrl = self.p.control;
         let own_motion = !self.p.motion_input;
-        let mut active = [
-            false,
-            false,
-            true,
-            true,
-            own_motion,
-            own_motion,
-            pump,
-            pump,
-            self.p.supply == Supply::CompensatedPump,
-            ctrl != Control::OpenLoop,
-            ctrl == Control::PidFeedforward,
-            ctrl == Control::PidFeedforward,
-            false,
-            false,
-            false,
-            false,
-            false,
-            false,
-            false,
-            false,
-            false,
-            false,
-            false,
-            false,
-            false,
-            false,
-            false,
-            false,
-            false,
-            false,
-            false,
-        ];
+        let pid = ctrl == Control::PidFeedforward;
+        // The valve's slots (the main spool's included) are set below.
+        let mut active = [false; N_STATES];
+        for (k, on) in [
+            (S_A, true),
+            (S_B, true),
+            (Y, own_motion),
+            (V, own_motion),
+            (S_SUP, pump),
+            (X_REL, pump),
+            (STROKE, self.p.supply == Supply::CompensatedPump),
+            (E_INT, ctrl != Control::OpenLoop),
+            (Y_D, pid),
+            (V_D, pid),
+        ] {
+            active[k] = on;
+        }
         for &k in self.valve.slots() {
             active[k] = true;
         }
@@ -524,42 +508,23 @@ impl HybridSystem<N_STATES> for Dynamics {
         // Log-volume states: a change of s by ps/β is a change of p by ps in the liquid; near
         // the cavitation floor the same change of s is a small relative change of p.
         let pf = ps / self.p.fluid.beta;
-        let mut scale = [
-            s.x_max,
-            s.x_max * s.omega,
-            pf,
-            pf,
-            stroke,
-            vs,
-            pf,
-            ps,
-            1.0,
-            stroke,
-            stroke,
-            vs,
-            // The valve members' own states: filled below.
-            1.0,
-            1.0,
-            1.0,
-            1.0,
-            1.0,
-            1.0,
-            1.0,
-            1.0,
-            1.0,
-            1.0,
-            1.0,
-            1.0,
-            1.0,
-            1.0,
-            1.0,
-            1.0,
-            1.0,
-            1.0,
-            1.0,
-        ];
-        // Every member's scales, also of those not in use (the model-exchange nominals are
-        // the same at every valve.model); the main spool's from the member in use.
+        let mut scale = [1.0; N_STATES];
+        for (k, v) in [
+            (S_A, pf),
+            (S_B, pf),
+            (Y, stroke),
+            (V, vs),
+            (S_SUP, pf),
+            (X_REL, ps),
+            (STROKE, 1.0),
+            (E_INT, stroke),
+            (Y_D, stroke),
+            (V_D, vs),
+        ] {
+            scale[k] = v;
+        }
+        // Every member's own states at their scales, also of the members not in use (their
+        // nominals then need no valve.model); the main spool's from the member in use.
         let p = &self.p;
         scatter(&mut scale, &valve::SOLENOID_STATES, &p.solenoid.scale());
         scatter(&mut scale, &valve::EHSV_STATES, &p.ehsv.scale());
