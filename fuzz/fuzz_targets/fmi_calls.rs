@@ -432,8 +432,10 @@ const EMPTY: Slot = Slot { c: null_mut(), t: 0.0 };
 /// Memory that is not an FMU object: stands for a wrong pointer. Large enough that the FMU's
 /// (magic-checked) dereference stays inside it; filled with a pattern that is no magic.
 #[repr(C, align(16))]
-struct Foreign([u8; 8192]);
-const _: () = assert!(std::mem::size_of::<Instance<ExportedModel>>() + 64 <= 8192);
+struct Foreign([u8; FOREIGN_BYTES]);
+/// The instance holds the model inline: the 31 states' Jacobian and the valve members (12 kB).
+const FOREIGN_BYTES: usize = 32768;
+const _: () = assert!(std::mem::size_of::<Instance<ExportedModel>>() + 64 <= FOREIGN_BYTES);
 
 struct World {
     comps: [Slot; N_COMPONENTS],
@@ -451,7 +453,7 @@ impl World {
             states: [null_mut(); N_STATES],
             orphans: Vec::new(),
             blobs: Default::default(),
-            foreign: Box::new(Foreign([0xa5; 8192])),
+            foreign: Box::new(Foreign([0xa5; FOREIGN_BYTES])),
         }
     }
     fn foreign_ptr(&mut self) -> *mut c_void {
