@@ -216,6 +216,46 @@ fn pilot_operated_valve_holds_the_demanded_main_spool_position() {
 }
 
 #[test]
+fn averaged_pwm_drive_holds_where_the_switching_drive_does_at_a_fraction_of_the_cost() {
+    let run = |drive: i32| {
+        let mut s = Sim::with_modes(
+            &[
+                ("valve.model", PILOT_OPERATED),
+                ("valve.pilot.drive", drive),
+            ],
+            &[("u", 0.5), ("cylinder.y_start", 0.3)],
+            1e-6,
+        );
+        let (mut x_m, mut i_a, mut x_p) = (Vec::new(), Vec::new(), Vec::new());
+        let wall = std::time::Instant::now();
+        s.run(0.3, 1e-3, |s| {
+            if s.t > 0.15 {
+                x_m.push(s.get("x_v"));
+                i_a.push(s.get("i_coil_a"));
+                x_p.push(s.get("x_pilot"));
+            }
+        });
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        let (stats, ms) = (s.stats(), wall.elapsed().as_secs_f64() * 1e3);
+        let m = (mean(&x_m), mean(&i_a), mean(&x_p));
+        (m, stats.steps, stats.events, ms)
+    };
+    let ((x_sw, i_sw, p_sw), steps_sw, ev_sw, ms_sw) = run(1);
+    let ((x_av, i_av, p_av), steps_av, ev_av, ms_av) = run(2);
+    eprintln!(
+        "holding u = 0.5 over 0.15-0.3 s, switching: mean x_m {x_sw:.4e} m, x_p {p_sw:.4e} m, i_a {i_sw:.4} A, {steps_sw} steps, {ev_sw} events, {ms_sw:.0} ms; averaged: {x_av:.4e} m, {p_av:.4e} m, {i_av:.4} A, {steps_av} steps, {ev_av} events, {ms_av:.0} ms"
+    );
+    let (x_max, x_p_max) = (3e-3, 2e-3);
+    assert!((x_av - 0.5 * x_max).abs() < 0.02 * x_max, "{x_av}");
+    assert!((x_av - x_sw).abs() < 0.02 * x_max, "{x_av} vs {x_sw}");
+    assert!((p_av - p_sw).abs() < 0.05 * x_p_max, "{p_av} vs {p_sw}");
+    // The switching current is sampled at the 1 ms points, which are period starts of the
+    // 2 kHz PWM: the bottom of its ripple, below its mean.
+    assert!(i_av > i_sw && i_av / i_sw - 1.0 < 0.1, "{i_av} vs {i_sw}");
+    assert!(steps_av * 5 < steps_sw, "{steps_av} vs {steps_sw}");
+}
+
+#[test]
 fn pilot_operated_fmu_state_restores_the_pwm_phase_bit_identically() {
     let mut s = blocked(PILOT_OPERATED, 0.5, 1e-6);
     s.run(0.0303, 1e-4, |_| {});

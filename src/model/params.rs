@@ -2,7 +2,8 @@
 //! (each value is already within its own min/max when it gets here).
 
 use super::variables::{
-    controlmode, loadcausality, supplymodel, valvemodel, valveparameterisation, vr, vr_enum,
+    controlmode, loadcausality, pwmdrive, supplymodel, valvemodel, valveparameterisation, vr,
+    vr_enum,
 };
 use crate::components::chamber::Fluid;
 use crate::components::controller::{Feedforward, Pid, ReferenceFilter};
@@ -220,6 +221,7 @@ impl Params {
         for drive in [&mut pilot.drive_a, &mut pilot.drive_b] {
             drive.pwm.f_p = r[vr::VALVE_PILOT_F_PWM];
             drive.pwm.u_s = r[vr::VALVE_PILOT_U_S];
+            drive.averaged = e[vr_enum::VALVE_PILOT_DRIVE] == pwmdrive::AVERAGED;
         }
         // Seed 000 valve gains: Q = C_v u sqrt(Δp) with C_v = C_d w x_max sqrt(2/ρ).
         let cv = |w: f64| cd * w * x_max * (2.0 / rho).sqrt();

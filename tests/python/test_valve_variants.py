@@ -92,8 +92,9 @@ def test_variant_model_exchange_follows_co_simulation(variant):
     name, path = variant
     stop = 0.2
     cs = fmpy.simulate_fmu(path, stop_time=stop, output_interval=1e-3, output=OUTS)
-    # The PWM valve's switchings (~8 per ms, each a root CVODE locates and restarts from)
-    # exceed fmpy's 500 CVODE steps per output interval of 1 ms: it is sampled every 0.1 ms.
+    # The PWM valve's switchings (several per ms, each a root CVODE locates and restarts from) and
+    # its main spool's smoothed preload band exceed fmpy's 500 CVODE steps per output interval
+    # of 1 ms: it is sampled every 0.1 ms.
     pwm = name == "PilotOperated"
     rtol, dt = (1e-6, 1e-4) if pwm else (1e-8, 1e-3)
     me = fmpy.simulate_fmu(path, fmi_type="ModelExchange", stop_time=stop, output_interval=dt,
@@ -122,3 +123,24 @@ def test_datasheet_rated_flow_law_through_fmpy(fmu_path):
         # The closed A->T edge's clearance leak (the datasheet's null leakage) and the laminar
         # part of the orifice law make the rest.
         assert abs(err) < 1e-2
+
+
+def test_averaged_pwm_drive_through_fmpy_both_interfaces(fmu_path):
+    # valve.pilot.drive = 2 (averaged): no PWM events, yet the main spool's smoothed preload
+    # band (5 um wide) still takes CVODE more than 500 steps in some 1 ms intervals at rtol
+    # 1e-8: 0.1 ms output points. It follows co-simulation and holds the switching drive's
+    # main spool.
+    path = str(Path(fmu_path).with_name("ServoCylinder_PilotOperated.fmu"))
+    stop = 0.2
+    averaged = {"valve.pilot.drive": 2}
+    cs = fmpy.simulate_fmu(path, stop_time=stop, output_interval=1e-3, output=OUTS,
+                           start_values=averaged)
+    me = fmpy.simulate_fmu(path, fmi_type="ModelExchange", stop_time=stop, output_interval=1e-4,
+                           relative_tolerance=1e-8, output=OUTS, start_values=averaged)
+    sw = fmpy.simulate_fmu(path, stop_time=stop, output_interval=1e-3, output=OUTS)
+    dy = np.max(np.abs(np.interp(cs["time"], me["time"], me["y"]) - cs["y"])) / STROKE
+    dx = np.max(np.abs(cs["x_v"][-50:] - sw["x_v"][-50:])) / 3e-3
+    print(f"\naveraged PWM: model exchange vs co-simulation max |dy| / stroke {dy:.1e}; "
+          f"main spool against the switching drive over the last 50 ms: max {dx:.1e} of stroke")
+    assert dy < 1e-3
+    assert dx < 0.05

@@ -159,6 +159,9 @@ pub struct PwmSolenoid {
     pub phase: DrivePhase,
     /// Start of the PWM period under way [s].
     pub t_period: f64,
+    /// Averaged over a PWM period instead of switching (see [`Self::averaged_voltage`]): the
+    /// phase is then `On` (conducting) or `Blocked`, and the duty follows `d_c` continuously.
+    pub averaged: bool,
 }
 
 impl PwmSolenoid {
@@ -174,7 +177,18 @@ impl PwmSolenoid {
                 DrivePhase::Blocked
             },
             t_period: 0.0,
+            averaged: false,
         }
+    }
+    /// Mean solenoid voltage over a PWM period [V] at current `i` [A] while the current
+    /// conducts all period (its ripple small against its mean): D_out (U_s − R_on i) +
+    /// (1 − D_out)(−U_s − R_off i) from (7), (8). Below D_out ≈ 1/2 (+ the resistive drop) it
+    /// drives the current to zero, where the diodes block: the switching drive then conducts
+    /// only part of each period with a small, ripple-sized mean current that this mean
+    /// neglects.
+    pub fn averaged_voltage(&self, i: f64) -> f64 {
+        let (p, d) = (&self.pwm, self.pwm.duty_out(self.d_c));
+        d * (p.u_s - i * p.r_on) + (1.0 - d) * (-p.u_s - i * p.r_off)
     }
     /// Coil current i = i_L + i_d [A].
     pub fn current(&self, x: &[f64; 2]) -> f64 {
@@ -198,6 +212,10 @@ impl PwmSolenoid {
         );
         let u_l = match self.phase {
             DrivePhase::Blocked => x[1] / (t_s * self.coil.di_l(x[0], self.x_p) + k_s),
+            _ if self.averaged => {
+                let i = self.current(x);
+                self.averaged_voltage(i) - self.coil.r * i
+            }
             _ => self.voltage(x) - self.coil.r * self.current(x),
         };
         *dx = [u_l, (k_s * u_l - x[1]) / t_s];
@@ -212,6 +230,14 @@ impl PwmSolenoid {
     }
     /// Event functions (≤ 0 while the phase holds).
     pub fn events(&self, t: f64, x: &[f64; 2], g: &mut dyn FnMut(f64)) {
+        if self.averaged {
+            // Conducting until the current reaches zero; blocked until the mean voltage at
+            // zero current turns positive.
+            return match self.phase {
+                DrivePhase::Blocked => g(self.averaged_voltage(0.0)),
+                _ => g(-self.current(x)),
+            };
+        }
         match self.phase {
             DrivePhase::On => g(t - self.t_off().min(self.t_next())),
             DrivePhase::Off => {
@@ -224,6 +250,18 @@ impl PwmSolenoid {
     /// Applies the switching rules at t; true if the phase changed.
     pub fn settle(&mut self, t: f64, x: &mut [f64; 2]) -> bool {
         let before = self.phase;
+        if self.averaged {
+            if self.phase == DrivePhase::Blocked && self.averaged_voltage(0.0) > 0.0 {
+                self.phase = DrivePhase::On;
+            } else if self.phase != DrivePhase::Blocked
+                && self.current(x) <= 0.0
+                && self.averaged_voltage(0.0) <= 0.0
+            {
+                self.phase = DrivePhase::Blocked;
+                x[0] = self.coil.flux(-x[1], self.x_p);
+            }
+            return self.phase != before;
+        }
         let period = 1.0 / self.pwm.f_p;
         // A new period: the drive switches on (D_out > 0) or stays off.
         while t >= self.t_next() - 1e-12 * period {

@@ -186,6 +186,18 @@ impl PilotOperatedValve {
         (d, if raw != d && raw * e > 0.0 { 0.0 } else { e })
     }
 
+    /// The drives as they act at state `x`: switching, with the duties sampled at the last
+    /// period start; averaged, with the duties the current PIs give now.
+    fn acting_drives(&self, u: f64, x: &[f64; 13]) -> (PwmSolenoid, PwmSolenoid) {
+        let (mut a, mut b) = (self.drive_a, self.drive_b);
+        if a.averaged {
+            let (i_a, i_b) = self.currents(x);
+            let (dem_a, dem_b, _) = self.current_demand(u, x);
+            a.d_c = self.duty(dem_a, i_a, x[E_IA]).0;
+            b.d_c = self.duty(dem_b, i_b, x[E_IB]).0;
+        }
+        (a, b)
+    }
     fn drives(&self, x: &[f64; 13]) -> ([f64; 2], [f64; 2]) {
         ([x[LAMBDA_A], x[ID_A]], [x[LAMBDA_B], x[ID_B]])
     }
@@ -337,8 +349,9 @@ impl ValveModel<13> for PilotOperatedValve {
     fn rhs(&self, u: f64, p: &Ports, x: &[f64; 13], dx: &mut [f64; 13]) {
         let (a, b) = self.drives(x);
         let (mut da, mut db) = ([0.0; 2], [0.0; 2]);
-        self.drive_a.rhs(&a, &mut da);
-        self.drive_b.rhs(&b, &mut db);
+        let (drive_a, drive_b) = self.acting_drives(u, x);
+        drive_a.rhs(&a, &mut da);
+        drive_b.rhs(&b, &mut db);
         [dx[LAMBDA_A], dx[ID_A]] = da;
         [dx[LAMBDA_B], dx[ID_B]] = db;
         (dx[X_P], dx[V_P]) = match self.mode.0 {
@@ -368,10 +381,11 @@ impl ValveModel<13> for PilotOperatedValve {
     fn flows(&self, x: &[f64; 13], p: &Ports) -> PortFlows {
         main_stage_flows(&self.main.stage, x[X_M], p)
     }
-    fn events(&self, t: f64, _: f64, p: &Ports, x: &[f64; 13], g: &mut dyn FnMut(f64)) {
+    fn events(&self, t: f64, u: f64, p: &Ports, x: &[f64; 13], g: &mut dyn FnMut(f64)) {
         let (a, b) = self.drives(x);
-        self.drive_a.events(t, &a, g);
-        self.drive_b.events(t, &b, g);
+        let (drive_a, drive_b) = self.acting_drives(u, x);
+        drive_a.events(t, &a, g);
+        drive_b.events(t, &b, g);
         stop_events(
             self.mode.0,
             x[X_P],
@@ -389,8 +403,11 @@ impl ValveModel<13> for PilotOperatedValve {
     }
     fn settle(&mut self, t: f64, u: f64, p: &Ports, x: &mut [f64; 13]) -> bool {
         let before = (self.mode, self.drive_a.phase, self.drive_b.phase);
-        // Duties are sampled when a PWM period begins (both drives share the clock).
-        if t >= self.drive_a.t_period + 1.0 / self.drive_a.pwm.f_p - 1e-12 {
+        // Duties are sampled when a PWM period begins (both drives share the clock); averaged,
+        // they follow the PIs.
+        if self.drive_a.averaged {
+            (self.drive_a, self.drive_b) = self.acting_drives(u, x);
+        } else if t >= self.drive_a.t_period + 1.0 / self.drive_a.pwm.f_p - 1e-12 {
             let (i_a, i_b) = self.currents(x);
             let (dem_a, dem_b, _) = self.current_demand(u, x);
             self.drive_a.d_c = self.duty(dem_a, i_a, x[E_IA]).0;
