@@ -109,3 +109,52 @@ fn a_tank_pressure_above_the_relief_setting_does_not_make_the_supply_chatter() {
         "{q_pump} - {q_relief} - {q_p}"
     );
 }
+
+fn pilot_operated(t0: f64) -> (Instance<M>, Status) {
+    let mut inst = Instance::<M>::new(
+        Interface::CoSimulation,
+        M::INSTANTIATION_TOKEN,
+        None,
+        None,
+        false,
+    )
+    .map_err(|e| e.1)
+    .unwrap();
+    assert_eq!(inst.setup_experiment(Some(1e-5), t0, None), Status::Ok);
+    assert_eq!(inst.enter_initialization_mode(), Status::Ok);
+    let model = M::ENUM_VARIABLES
+        .iter()
+        .find(|e| e.name == "valve.model")
+        .expect("valve.model");
+    assert_eq!(inst.set_integer(&[model.vr], &[5]), Status::Ok);
+    let s = inst.exit_initialization_mode();
+    (inst, s)
+}
+
+#[test]
+fn a_pwm_drive_at_a_time_that_cannot_resolve_its_period_is_refused_not_looped() {
+    // Fuzzing found fmi2ExitInitializationMode at t = 1e300 looping forever: the period
+    // start advanced by additions that no longer changed it.
+    let s = within(Duration::from_secs(20), || pilot_operated(1e300).1);
+    assert_eq!(s, Status::Error);
+}
+
+#[test]
+fn a_pwm_drive_started_late_runs_like_one_started_at_zero() {
+    // The periods start at the start time: the same run shifted by 1000 s.
+    let (y0, y1) = within(Duration::from_secs(60), || {
+        let run = |t0: f64| {
+            let (mut inst, s) = pilot_operated(t0);
+            assert_eq!(s, Status::Ok);
+            for k in 0..60 {
+                assert_eq!(inst.do_step(t0 + k as f64 * 1e-3, 1e-3), Status::Ok);
+            }
+            let mut x = [0.0];
+            assert_eq!(inst.get_real(&[vr("x_v")], &mut x), Status::Ok);
+            x[0]
+        };
+        (run(0.0), run(1e3))
+    });
+    assert!(y0 > 1e-4, "the main spool moved: {y0}");
+    assert!((y1 - y0).abs() < 1e-3 * y0, "{y0} vs {y1}");
+}

@@ -757,6 +757,9 @@ impl Model for ServoCylinder {
         if p.motion_input {
             (x[Y], x[V]) = imposed(&sys, &x);
         }
+        if let Valve::PilotOperated(v) = &mut sys.valve {
+            v.start_at(start_time)?;
+        }
         // The valve member at rest with zero command at the initial port pressures.
         let ports = sys.point(start_time, &x).ports;
         with_member!(&sys.valve, m, slots => scatter(&mut x, slots, &m.rest(&ports)), ideal => ());

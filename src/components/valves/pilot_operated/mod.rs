@@ -224,6 +224,23 @@ impl PwmSolenoid {
     fn t_off(&self) -> f64 {
         self.t_period + self.pwm.duty_out(self.d_c) / self.pwm.f_p
     }
+    /// Starts the periods at `t0` [s]; refuses a time whose resolution (one ulp) exceeds a
+    /// millionth of the period, where the switching instants could not be told apart.
+    pub fn start_at(&mut self, t0: f64) -> Result<(), String> {
+        let period = 1.0 / self.pwm.f_p;
+        let ulp = t0.abs() * f64::EPSILON;
+        if !self.averaged && ulp > 1e-6 * period {
+            return Err(format!(
+                "start time {t0} s: at this time a double resolves {ulp:e} s, too coarse for \
+                 the {} Hz PWM period of the switching drive (|start time| at most {:e} s, or \
+                 valve.pilot.drive = averaged)",
+                self.pwm.f_p,
+                1e-6 * period / f64::EPSILON
+            ));
+        }
+        self.t_period = t0;
+        Ok(())
+    }
     /// Start of the next period [s].
     fn t_next(&self) -> f64 {
         self.t_period + 1.0 / self.pwm.f_p
@@ -263,9 +280,11 @@ impl PwmSolenoid {
             return self.phase != before;
         }
         let period = 1.0 / self.pwm.f_p;
-        // A new period: the drive switches on (D_out > 0) or stays off.
-        while t >= self.t_next() - 1e-12 * period {
-            self.t_period += period;
+        // A new period: the drive switches on (D_out > 0) or stays off. One jump to the period
+        // holding t (a loop of additions never ends where t cannot resolve the period).
+        if t >= self.t_next() - 1e-12 * period {
+            let n = ((t - self.t_period) / period + 1e-12).floor().max(1.0);
+            self.t_period += n * period;
             if self.pwm.duty_out(self.d_c) > 0.0 {
                 self.phase = DrivePhase::On;
             }

@@ -160,6 +160,11 @@ fn stop_settle(
 }
 
 impl PilotOperatedValve {
+    /// Starts both PWM drives' periods at `t0` [s] (see [`PwmSolenoid::start_at`]).
+    pub fn start_at(&mut self, t0: f64) -> Result<(), String> {
+        self.drive_a.start_at(t0)?;
+        self.drive_b.start_at(t0)
+    }
     /// Main-spool reference [m] for the command u.
     pub fn reference(&self, u: f64) -> f64 {
         u.clamp(-1.0, 1.0) * self.main.x_max
