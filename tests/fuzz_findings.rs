@@ -111,6 +111,11 @@ fn a_tank_pressure_above_the_relief_setting_does_not_make_the_supply_chatter() {
 }
 
 fn pilot_operated(t0: f64) -> (Instance<M>, Status) {
+    pilot_operated_with(t0, 1, 2000.0)
+}
+
+/// The pilot-operated valve from `t0` with drive `drive` (1 switching, 2 averaged) at `f_pwm`.
+fn pilot_operated_with(t0: f64, drive: i32, f_pwm: f64) -> (Instance<M>, Status) {
     let mut inst = Instance::<M>::new(
         Interface::CoSimulation,
         M::INSTANTIATION_TOKEN,
@@ -126,7 +131,19 @@ fn pilot_operated(t0: f64) -> (Instance<M>, Status) {
         .iter()
         .find(|e| e.name == "valve.model")
         .expect("valve.model");
-    assert_eq!(inst.set_integer(&[model.vr], &[5]), Status::Ok);
+    let drive_vr = M::ENUM_VARIABLES
+        .iter()
+        .find(|e| e.name == "valve.pilot.drive")
+        .expect("valve.pilot.drive")
+        .vr;
+    assert_eq!(
+        inst.set_integer(&[model.vr, drive_vr], &[5, drive]),
+        Status::Ok
+    );
+    assert_eq!(
+        inst.set_real(&[vr("valve.pilot.f_pwm")], &[f_pwm]),
+        Status::Ok
+    );
     let s = inst.exit_initialization_mode();
     (inst, s)
 }
@@ -157,4 +174,12 @@ fn a_pwm_drive_started_late_runs_like_one_started_at_zero() {
     });
     assert!(y0 > 1e-4, "the main spool moved: {y0}");
     assert!((y1 - y0).abs() < 1e-3 * y0, "{y0} vs {y1}");
+}
+
+#[test]
+fn a_switching_pwm_drive_above_5_khz_is_refused_and_the_averaged_one_accepted() {
+    // Fuzzing found 0.3 s of a 20 kHz switching drive taking 18 s under AddressSanitizer.
+    assert_eq!(pilot_operated_with(0.0, 1, 2e4).1, Status::Error);
+    assert_eq!(pilot_operated_with(0.0, 1, 5e3).1, Status::Ok);
+    assert_eq!(pilot_operated_with(0.0, 2, 2e4).1, Status::Ok);
 }

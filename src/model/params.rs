@@ -20,6 +20,9 @@ use crate::components::valves::pilot_operated::valve::PilotOperatedValve;
 use crate::components::valves::proportional::ProportionalValve;
 use crate::components::valves::solenoid_valve::SolenoidValve;
 
+/// Highest PWM frequency [Hz] of the switching drive: its events bound the cost of a step.
+pub const MAX_SWITCHING_PWM_HZ: f64 = 5000.0;
+
 /// What feeds port P.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Supply {
@@ -222,6 +225,17 @@ impl Params {
             drive.pwm.f_p = r[vr::VALVE_PILOT_F_PWM];
             drive.pwm.u_s = r[vr::VALVE_PILOT_U_S];
             drive.averaged = e[vr_enum::VALVE_PILOT_DRIVE] == pwmdrive::AVERAGED;
+        }
+        let f_pwm = r[vr::VALVE_PILOT_F_PWM];
+        if e[vr_enum::VALVE_MODEL] == valvemodel::PILOT_OPERATED
+            && !pilot.drive_a.averaged
+            && f_pwm > MAX_SWITCHING_PWM_HZ
+        {
+            return Err(format!(
+                "valve.pilot.f_pwm = {f_pwm} Hz with valve.pilot.drive = switching: at most \
+                 {MAX_SWITCHING_PWM_HZ} Hz (every period is two located events); above that \
+                 the current ripple is small and valve.pilot.drive = averaged is the model"
+            ));
         }
         // Seed 000 valve gains: Q = C_v u sqrt(Δp) with C_v = C_d w x_max sqrt(2/ρ).
         let cv = |w: f64| cd * w * x_max * (2.0 / rho).sqrt();
