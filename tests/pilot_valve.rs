@@ -315,7 +315,7 @@ struct Timing {
     open_95: f64,
     overshoot: f64,
     /// Holding (0.1 s to the closing command): the pilot's mean position as a fraction of its
-    /// stroke, and the band the main spool hunts in as a fraction of its stroke.
+    /// stroke, and the band the main spool moves in as a fraction of its stroke.
     hold_pilot: f64,
     hold_band: f64,
     /// Closing: first motion back (1 % of stroke), then within 1 % of stroke of the centre.
@@ -416,9 +416,33 @@ fn c45_c46_c47_step_timing_of_the_pilot_operated_valve() {
         "closing response {}",
         t.close_1
     );
-    // C47: holding, the pilot sits at ≈ 50 % of its stroke (±5 %), inside the dead zone. It
-    // does so on average: the dead zone and the PID's integral make the hold a slow hunt (the
-    // main spool within a band of a few % of its stroke; the paper shows none).
+    // C47: holding, the pilot sits at ≈ 50 % of its stroke (±5 %), inside the dead zone (here
+    // 54 %: the holding current parks it there and it creeps to the P–A edge at 55 %, where it
+    // admits chamber A's leakage). The main spool holds still as in the paper: it settles
+    // within 0.75 % of its stroke over the window, with no hunt (the integral trims slowly).
     assert!((t.hold_pilot - 0.5).abs() < 0.05, "hold {}", t.hold_pilot);
-    assert!(t.hold_band < 0.05, "hunting band {}", t.hold_band);
+    assert!(t.hold_band < 0.01, "holding band {}", t.hold_band);
+}
+
+#[test]
+fn holding_current_balances_the_pilot_springs_in_the_middle_of_the_dead_zone() {
+    // flux_for_force inverts (21), also with the higher terms.
+    let mut coil = SolenoidFit::default();
+    coil.h[1][0] = 50.0;
+    coil.h[2][0] = 20.0;
+    for f in [0.0, 1.0, 16.0, 60.0] {
+        let lambda = coil.flux_for_force(f, 0.0);
+        assert!(
+            (coil.force(lambda, 0.0) - f).abs() < 1e-9 * f.max(1.0),
+            "{f}"
+        );
+    }
+    // The default valve's holding current puts the solenoid force on the springs' at
+    // (Δ1 + Δ2)/2 = 1.0 mm.
+    let v = PilotOperatedValve::default();
+    let coil = v.drive_a.coil;
+    let i = v.holding_current();
+    let f = coil.force(coil.flux(i, 1.0e-3), 1.0e-3);
+    eprintln!("holding current {i:.4} A, force {f:.4} N");
+    assert!((f - v.pilot.spring.force(1.0e-3)).abs() < 1e-9);
 }

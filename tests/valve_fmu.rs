@@ -209,10 +209,10 @@ fn pilot_operated_valve_holds_the_demanded_main_spool_position() {
         wall.elapsed().as_secs_f64() * 1e3
     );
     assert!((mean - u * x_max).abs() < 0.02 * x_max, "{mean}");
-    // The pilot's dead zone and the PID's integral make the hold a slow hunt (C47 of
-    // tests/pilot_valve.rs: a few % of the stroke on seed 002's 100 bar bench; ~6 % here at
-    // 210 bar against a blocked cylinder).
-    assert!(band < 0.1 * x_max, "{band}");
+    // The holding current parks the pilot in its dead zone and the integral only trims, so the
+    // main spool holds still (0.18 % of its stroke here; without the feedforward the dead zone
+    // and a fast integral made it hunt over ~6 %, C47 of tests/pilot_valve.rs).
+    assert!(band < 0.005 * x_max, "{band}");
 }
 
 #[test]
@@ -250,9 +250,10 @@ fn averaged_pwm_drive_holds_where_the_switching_drive_does_at_a_fraction_of_the_
     assert!((x_av - x_sw).abs() < 0.02 * x_max, "{x_av} vs {x_sw}");
     assert!((p_av - p_sw).abs() < 0.05 * x_p_max, "{p_av} vs {p_sw}");
     // The switching current is sampled at the 1 ms points, which are period starts of the
-    // 2 kHz PWM: the bottom of its ripple, below its mean.
-    assert!(i_av > i_sw && i_av / i_sw - 1.0 < 0.1, "{i_av} vs {i_sw}");
-    assert!(steps_av * 5 < steps_sw, "{steps_av} vs {steps_sw}");
+    // 2 kHz PWM, and the two holds are still settling towards the same pilot position: the
+    // currents agree within a few % (3.4 % over the window, 1.3 % once both settle).
+    assert!((i_av / i_sw - 1.0).abs() < 0.05, "{i_av} vs {i_sw}");
+    assert!(steps_av * 4 < steps_sw, "{steps_av} vs {steps_sw}");
 }
 
 #[test]

@@ -133,6 +133,20 @@ impl SolenoidFit {
         let [h1, h2, h3] = self.h.map(|c| poly(&c, x_p));
         ((h3 * l2 + h2) * l2 + h1) * l2
     }
+    /// Flux linkage [Wb] ≥ 0 giving the force `f` [N] ≥ 0 (21): F_m is a cubic in λ², monotone
+    /// for h1, h2, h3 ≥ 0, solved by Newton from its h1 term.
+    pub fn flux_for_force(&self, f: f64, x_p: f64) -> f64 {
+        let [h1, h2, h3] = self.h.map(|c| poly(&c, x_p));
+        let mut s = f.max(0.0) / h1;
+        for _ in 0..50 {
+            let step = (((h3 * s + h2) * s + h1) * s - f) / ((3.0 * h3 * s + 2.0 * h2) * s + h1);
+            s -= step;
+            if step.abs() <= 1e-15 * s.abs() {
+                break;
+            }
+        }
+        s.max(0.0).sqrt()
+    }
 }
 
 /// What the drive is doing: PWM high, PWM low with the current still flowing back against the

@@ -2,8 +2,8 @@
 //! solenoids move the pilot spool (1, 2) against its springs, friction and flow force (31);
 //! the pilot's U-notch edges (29, 30) fill and vent the two control chambers (33); their
 //! pressure difference drives the main spool (3, 32) against its preloaded spring (4),
-//! friction and flow force; a PID on the main-spool position sets the solenoid current
-//! demand, a PI per solenoid sets its PWM duty at every period start.
+//! friction and flow force; the pilot's holding current plus a PID on the main-spool position
+//! set the solenoid current demand, a PI per solenoid sets its PWM duty at every period start.
 //!
 //! Orientation (flipped from the seed's Fig. 12, pitfall 10, so u > 0 opens P→A as in the
 //! rest of the family): solenoid a pushes the pilot to +x_p, which feeds chamber A past the
@@ -83,8 +83,9 @@ pub struct MainSpool {
     pub flow_force: FlowForce,
 }
 
-/// The valve's electronics: PID on the main-spool position → current demand, PI per solenoid
-/// → PWM duty (seed 002: "gains adjusted based on the real valve", values not given).
+/// The valve's electronics: the pilot's holding current plus a PID on the main-spool position
+/// → current demand, PI per solenoid → PWM duty (seed 002: "gains adjusted based on the real
+/// valve", values not given).
 #[derive(Clone, Copy, Debug)]
 pub struct Control {
     /// [A/m], [A/(m·s)], [A·s/m]
@@ -170,12 +171,37 @@ impl PilotOperatedValve {
         u.clamp(-1.0, 1.0) * self.main.x_max
     }
 
-    /// Current demands of solenoids a and b [A] (PID output split by sign) and the PID's
-    /// integrator rate [m] (held while the demand saturates outward).
+    /// Current [A] that holds the pilot at the centre of its dead zone, (Δ1 + Δ2)/2, against
+    /// its springs: the static balance of (1) with the chamber ports closed (no flow force) and
+    /// the friction left to the PID; solenoid a's fit, the two solenoids being alike.
+    pub fn holding_current(&self) -> f64 {
+        let pl = &self.pilot;
+        let x_c = 0.5 * (pl.ports.delta1 + pl.ports.delta2);
+        let coil = &self.drive_a.coil;
+        coil.i_l(coil.flux_for_force(pl.spring.force(x_c), x_c), x_c)
+    }
+
+    /// Current demands of solenoids a and b [A] and the PID's integrator rate [m] (held while
+    /// the demand saturates outward). The demand is the holding current towards the
+    /// reference's side (none at the centre, where the springs centre the pilot) plus the PID,
+    /// split by sign. Without the feedforward the integral has to supply the whole holding
+    /// current, which takes a fast integral; while the pilot sits in its dead zone the main
+    /// spool is locked and the error stays, so that integral winds until the pilot crosses into
+    /// P–A or A–T, and the main spool hunts in a slow limit cycle (6 % of its stroke, the pilot
+    /// between 41 and 60 % of its). With it the integral only trims the remainder, slowly, and
+    /// the hold settles with the pilot at the P–A edge Δ2, admitting chamber A's leakage.
     pub fn current_demand(&self, u: f64, x: &[f64; 13]) -> (f64, f64, f64) {
         let c = &self.control;
-        let e = self.reference(u) - x[X_M];
-        let raw = c.kp * e + c.ki * x[E_X] - c.kd * x[V_M];
+        let x_ref = self.reference(u);
+        let e = x_ref - x[X_M];
+        let side = if x_ref > 0.0 {
+            1.0
+        } else if x_ref < 0.0 {
+            -1.0
+        } else {
+            0.0
+        };
+        let raw = side * self.holding_current() + c.kp * e + c.ki * x[E_X] - c.kd * x[V_M];
         let i = raw.clamp(-c.i_max, c.i_max);
         let rate = if raw != i && raw * e > 0.0 { 0.0 } else { e };
         (i.max(0.0), (-i).max(0.0), rate)
@@ -264,7 +290,11 @@ impl Default for PilotOperatedValve {
     /// hand so the 90 % step lands on the paper's timing (C45–C47): 30 g pilot on 2 × 8 kN/m
     /// springs (one blocked beyond 1 mm), 1.5 N friction, 30 bar pilot supply; a 0.3 kg main
     /// spool on 100 kN/m with a 100 N preload, 20 N friction, 1000 N·s/m damping, ±3 mm stroke,
-    /// 20 mm port widths; PID 1000 A/m, 4·10⁴ A/(m·s), 3 A·s/m; current PI 5 /A, 500 /(A·s).
+    /// 20 mm port widths; the holding current (1.33 A) plus a PID of 3000 A/m, 10³ A/(m·s),
+    /// 20 A·s/m; current PI 5 /A, 500 /(A·s). Measured (tests/pilot_valve.rs): delay 22.7 ms,
+    /// 95 % at 63.6 ms, overshoot 0.2 %; closing 4.6 / 56.5 ms; holding, the pilot at 54 % of
+    /// its stroke on average over 0.1–0.25 s, the main spool settling within 0.75 % of its
+    /// stroke there and steady after (0.05 % over 2–3 s).
     fn default() -> Self {
         let drive = PwmSolenoid::new(Default::default(), Default::default(), 0.0);
         let oil = Orifice {
@@ -321,9 +351,9 @@ impl Default for PilotOperatedValve {
                 },
             },
             control: Control {
-                kp: 1000.0,
-                ki: 4e4,
-                kd: 3.0,
+                kp: 3000.0,
+                ki: 1e3,
+                kd: 20.0,
                 i_max: 2.2,
                 kp_i: 5.0,
                 ki_i: 500.0,
