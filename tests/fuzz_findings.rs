@@ -22,15 +22,7 @@ fn within<T: Send + 'static>(limit: Duration, f: impl FnOnce() -> T + Send + 'st
 }
 
 fn instance(t0: f64, tol: f64, values: &[(&str, f64)]) -> (Instance<M>, Status) {
-    let mut inst = Instance::<M>::new(
-        Interface::CoSimulation,
-        M::INSTANTIATION_TOKEN,
-        None,
-        None,
-        false,
-    )
-    .map_err(|e| e.1)
-    .unwrap();
+    let mut inst = common::instantiate(Interface::CoSimulation);
     assert_eq!(inst.setup_experiment(Some(tol), t0, None), Status::Ok);
     assert_eq!(inst.enter_initialization_mode(), Status::Ok);
     for (n, v) in values {
@@ -116,15 +108,7 @@ fn pilot_operated(t0: f64) -> (Instance<M>, Status) {
 
 /// The pilot-operated valve from `t0` with drive `drive` (1 switching, 2 averaged) at `f_pwm`.
 fn pilot_operated_with(t0: f64, drive: i32, f_pwm: f64) -> (Instance<M>, Status) {
-    let mut inst = Instance::<M>::new(
-        Interface::CoSimulation,
-        M::INSTANTIATION_TOKEN,
-        None,
-        None,
-        false,
-    )
-    .map_err(|e| e.1)
-    .unwrap();
+    let mut inst = common::instantiate(Interface::CoSimulation);
     assert_eq!(inst.setup_experiment(Some(1e-5), t0, None), Status::Ok);
     assert_eq!(inst.enter_initialization_mode(), Status::Ok);
     let model = M::ENUM_VARIABLES

@@ -16,15 +16,7 @@ fn me_at(enums: &[(&str, i32)], values: &[(&str, f64)], t: f64) -> Instance<M> {
     let mut cs = Sim::with_modes(enums, values, 1e-8);
     cs.run(t, 1e-3, |_| {});
     let blob = cs.inst.save_state();
-    let mut me = Instance::<M>::new(
-        Interface::ModelExchange,
-        M::INSTANTIATION_TOKEN,
-        None,
-        None,
-        false,
-    )
-    .map_err(|e| e.1)
-    .unwrap();
+    let mut me = common::instantiate(Interface::ModelExchange);
     me.restore_state(&blob).unwrap();
     assert_eq!(me.phase, Phase::EventMode);
     assert_eq!(me.enter_continuous_time_mode(), Status::Ok);

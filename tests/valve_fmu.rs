@@ -310,15 +310,7 @@ fn a_variant_guid_presets_its_valve_model() {
         assert!(!v.model_description.contains("name=\"valve.model\""));
     }
     // The full FMU's GUID leaves the default (ideal_servo).
-    let mut inst = Instance::<M>::new(
-        Interface::CoSimulation,
-        M::INSTANTIATION_TOKEN,
-        None,
-        None,
-        false,
-    )
-    .map_err(|e| e.1)
-    .expect("full");
+    let mut inst = common::instantiate(Interface::CoSimulation);
     assert_eq!(inst.enter_initialization_mode(), Status::Ok);
     let mut k = [0];
     assert_eq!(inst.get_integer(&[valve_model], &mut k), Status::Ok);

@@ -15,6 +15,13 @@ pub fn vr(name: &str) -> u32 {
         .vr
 }
 
+/// A fresh instance of the full FMU (its own GUID, no logger) for `interface`.
+pub fn instantiate(interface: Interface) -> Instance<M> {
+    Instance::<M>::new(interface, M::INSTANTIATION_TOKEN, None, None, false)
+        .map_err(|e| e.1)
+        .expect("instantiate")
+}
+
 pub struct Sim {
     pub inst: Instance<M>,
     pub t: f64,
@@ -28,15 +35,7 @@ impl Sim {
 
     /// As [`Sim::new`], with enumeration parameters set by item number first.
     pub fn with_modes(enums: &[(&str, i32)], values: &[(&str, f64)], tol: f64) -> Sim {
-        let mut inst = Instance::<M>::new(
-            Interface::CoSimulation,
-            M::INSTANTIATION_TOKEN,
-            None,
-            None,
-            false,
-        )
-        .map_err(|e| e.1)
-        .unwrap();
+        let mut inst = instantiate(Interface::CoSimulation);
         assert_eq!(inst.setup_experiment(Some(tol), 0.0, None), Status::Ok);
         assert_eq!(inst.enter_initialization_mode(), Status::Ok);
         for (n, v) in enums {
