@@ -444,6 +444,8 @@ struct World {
     orphans: Vec<FmuState>,
     blobs: [Option<Vec<u8>>; N_BLOBS],
     foreign: Box<Foreign>,
+    /// Simulated time [s] this input has spent stepping the switching PWM member.
+    pwm_time: f64,
 }
 
 impl World {
@@ -454,11 +456,41 @@ impl World {
             orphans: Vec::new(),
             blobs: Default::default(),
             foreign: Box::new(Foreign([0xa5; FOREIGN_BYTES])),
+            pwm_time: 0.0,
         }
     }
     fn foreign_ptr(&mut self) -> *mut c_void {
         self.foreign.0.as_mut_ptr() as *mut c_void
     }
+}
+
+/// Simulated time [s] an input may spend on the pilot-operated valve's switching PWM drive:
+/// not a bug but a cost — every period is two located events, and under AddressSanitizer a
+/// simulated millisecond takes 7-15 ms, so a few 0.1 s steps would exceed the 10 s
+/// timeout.
+const PWM_TIME_BUDGET: f64 = 0.1;
+
+/// Whether the instance `c` runs the switching PWM drive (asked through fmi2GetInteger).
+fn switching_pwm(c: Component) -> bool {
+    let item = |name: &str| -> Option<c_int> {
+        let vr = ENUMS.iter().find(|e| e.name == name)?.vr;
+        let mut v: c_int = 0;
+        // SAFETY: one-element arrays; c is live.
+        let s = fmi!("fmi2GetInteger", unsafe { ffi::fmi2GetInteger(c, &vr, 1, &mut v) });
+        (s == OK).then_some(v)
+    };
+    item("valve.model") == Some(5) && item("valve.pilot.drive") == Some(1)
+}
+
+/// The step size `h` [s] within the input's PWM budget (0: skip the step).
+fn pwm_budgeted(w: &mut World, c: Component, h: f64) -> f64 {
+    if h.is_nan() || h <= 0.0 || !switching_pwm(c) {
+        return h;
+    }
+    let left = (PWM_TIME_BUDGET - w.pwm_time).max(0.0);
+    let h = h.min(left);
+    w.pwm_time += h;
+    h
 }
 
 /// Which component a call goes to: a slot (NULL when that slot is empty), NULL, or foreign.
@@ -856,6 +888,11 @@ fn do_step(g: &mut Gen, w: &mut World, tgt: &Target) -> c_int {
         _ => tracked,
     };
     let no_set_prior = g.u8() as c_int % 3;
+    let h = if tgt.live(w).is_some() { pwm_budgeted(w, c, h) } else { h };
+    if h == 0.0 && tgt.live(w).is_some() {
+        trace!("fmi2DoStep skipped: the PWM time budget is spent");
+        return OK;
+    }
     trace!("fmi2DoStep({tgt:?}, t {t:e}, h {h:e}) [tracked t {tracked:e}]");
     let s = st(
         "fmi2DoStep",
@@ -892,6 +929,10 @@ fn run(g: &mut Gen, w: &mut World, tgt: &Target) {
     trace!("run: {n} steps of h {h:e} on slot {i} from tracked t {:e}", w.comps[i].t);
     for _ in 0..n {
         let t = w.comps[i].t;
+        let h = pwm_budgeted(w, c, h);
+        if h == 0.0 {
+            break;
+        }
         let s = st("fmi2DoStep", fmi!("fmi2DoStep", ffi::fmi2DoStep(c, t, h, 1)));
         if s != OK {
             if s == DISCARD {
