@@ -36,7 +36,7 @@
 //! at rated current on an unloaded actuator), ±0.5 mm stops, jet angle 69°, damping length
 //! 10 mm.
 
-use super::{bisect, Ports, ValveModel};
+use super::{bisect, stop_events, stop_settle, Ports, ValveModel};
 use crate::components::orifice::Orifice;
 use crate::components::spool_dynamics::SpoolMode;
 use crate::components::spool_valve::{PortFlows, SpoolValve};
@@ -314,50 +314,6 @@ impl Ehsv {
         let s = &self.spool;
         dp_pilot * s.a_s - 2.0 * s.k_s * x - s.b_s * v + self.spool_flow_force(x, v, p_w, inlet, p)
     }
-}
-
-/// One spool's stop events and switching (the same rules as spool_dynamics.rs, on the force).
-fn stop_events(
-    mode: SpoolMode,
-    x: f64,
-    x_max: f64,
-    force_at: impl Fn(f64) -> f64,
-    g: &mut dyn FnMut(f64),
-) {
-    match mode {
-        SpoolMode::Free => {
-            g(x - x_max);
-            g(-x_max - x);
-        }
-        SpoolMode::AtMax => g(-force_at(x_max)),
-        SpoolMode::AtMin => g(force_at(-x_max)),
-    }
-}
-
-fn stop_settle(
-    mode: SpoolMode,
-    x: &mut f64,
-    v: &mut f64,
-    x_max: f64,
-    force_at: impl Fn(f64) -> f64,
-) -> SpoolMode {
-    let mut mode = mode;
-    for _ in 0..3 {
-        let next = match mode {
-            SpoolMode::Free if *x >= x_max => SpoolMode::AtMax,
-            SpoolMode::Free if *x <= -x_max => SpoolMode::AtMin,
-            SpoolMode::AtMax if force_at(x_max) < 0.0 => SpoolMode::Free,
-            SpoolMode::AtMin if force_at(-x_max) > 0.0 => SpoolMode::Free,
-            _ => break,
-        };
-        match next {
-            SpoolMode::AtMax => (*x, *v) = (x_max, 0.0),
-            SpoolMode::AtMin => (*x, *v) = (-x_max, 0.0),
-            SpoolMode::Free => {}
-        }
-        mode = next;
-    }
-    mode
 }
 
 impl ValveModel<8> for Ehsv {

@@ -37,6 +37,7 @@ pub mod pilot_operated;
 pub mod proportional;
 pub mod solenoid_valve;
 
+use super::spool_dynamics::SpoolMode;
 pub use super::spool_valve::PortFlows;
 use super::spool_valve::SpoolValve;
 
@@ -104,4 +105,51 @@ pub fn bisect(mut lo: f64, mut hi: f64, f: impl Fn(f64) -> f64) -> Option<f64> {
         }
     }
     Some(0.5 * (lo + hi))
+}
+
+/// A spool's stop events in `mode` (the rules of spool_dynamics.rs, on the force): free, it
+/// meets ±x_max [m]; held, it leaves when the force at rest `force_at(x)` [N] pulls it away.
+pub fn stop_events(
+    mode: SpoolMode,
+    x: f64,
+    x_max: f64,
+    force_at: impl Fn(f64) -> f64,
+    g: &mut dyn FnMut(f64),
+) {
+    match mode {
+        SpoolMode::Free => {
+            g(x - x_max);
+            g(-x_max - x);
+        }
+        SpoolMode::AtMax => g(-force_at(x_max)),
+        SpoolMode::AtMin => g(force_at(-x_max)),
+    }
+}
+
+/// Applies the stop rules to (x [m], v [m/s]): projects onto a stop it reaches, frees it when
+/// the force at rest pulls it away; returns the new mode.
+pub fn stop_settle(
+    mode: SpoolMode,
+    x: &mut f64,
+    v: &mut f64,
+    x_max: f64,
+    force_at: impl Fn(f64) -> f64,
+) -> SpoolMode {
+    let mut mode = mode;
+    for _ in 0..3 {
+        let next = match mode {
+            SpoolMode::Free if *x >= x_max => SpoolMode::AtMax,
+            SpoolMode::Free if *x <= -x_max => SpoolMode::AtMin,
+            SpoolMode::AtMax if force_at(x_max) < 0.0 => SpoolMode::Free,
+            SpoolMode::AtMin if force_at(-x_max) > 0.0 => SpoolMode::Free,
+            _ => break,
+        };
+        match next {
+            SpoolMode::AtMax => (*x, *v) = (x_max, 0.0),
+            SpoolMode::AtMin => (*x, *v) = (-x_max, 0.0),
+            SpoolMode::Free => {}
+        }
+        mode = next;
+    }
+    mode
 }

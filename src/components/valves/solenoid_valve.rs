@@ -18,7 +18,7 @@
 //! that seed-models.md §2 C13 calls usual; damping lengths of opposite sign and equal size, so
 //! (2.7c) holds and the transient flow force cancels at equal drops.
 
-use super::{bisect, main_stage_flows, Ports, ValveModel};
+use super::{bisect, main_stage_flows, stop_events, stop_settle, Ports, ValveModel};
 use crate::components::orifice::Orifice;
 use crate::components::spool_dynamics::SpoolMode;
 use crate::components::spool_valve::{PortFlows, SpoolValve};
@@ -328,34 +328,17 @@ impl ValveModel<4> for SolenoidValve {
         main_stage_flows(&self.stage, x[2], p)
     }
     fn events(&self, _: f64, _: f64, p: &Ports, x: &[f64; 4], g: &mut dyn FnMut(f64)) {
-        match self.mode {
-            SpoolMode::Free => {
-                g(x[2] - self.x_max);
-                g(-self.x_max - x[2]);
-            }
-            // Held while the force at rest presses the spool into the stop.
-            SpoolMode::AtMax => g(-self.net_force(x[0], x[1], self.x_max, 0.0, p)),
-            SpoolMode::AtMin => g(self.net_force(x[0], x[1], -self.x_max, 0.0, p)),
-        }
+        let force_at = |x_s: f64| self.net_force(x[0], x[1], x_s, 0.0, p);
+        stop_events(self.mode, x[2], self.x_max, force_at, g);
     }
     fn settle(&mut self, _: f64, _: f64, p: &Ports, x: &mut [f64; 4]) -> bool {
         let before = self.mode;
-        for _ in 0..3 {
-            let f = |x_s: f64| self.net_force(x[0], x[1], x_s, 0.0, p);
-            let next = match self.mode {
-                SpoolMode::Free if x[2] >= self.x_max => SpoolMode::AtMax,
-                SpoolMode::Free if x[2] <= -self.x_max => SpoolMode::AtMin,
-                SpoolMode::AtMax if f(self.x_max) < 0.0 => SpoolMode::Free,
-                SpoolMode::AtMin if f(-self.x_max) > 0.0 => SpoolMode::Free,
-                _ => break,
-            };
-            match next {
-                SpoolMode::AtMax => (x[2], x[3]) = (self.x_max, 0.0),
-                SpoolMode::AtMin => (x[2], x[3]) = (-self.x_max, 0.0),
-                SpoolMode::Free => {}
-            }
-            self.mode = next;
-        }
+        let (i_1, i_2) = (x[0], x[1]);
+        let (mut x_s, mut v_s) = (x[2], x[3]);
+        self.mode = stop_settle(self.mode, &mut x_s, &mut v_s, self.x_max, |s| {
+            self.net_force(i_1, i_2, s, 0.0, p)
+        });
+        (x[2], x[3]) = (x_s, v_s);
         self.mode != before
     }
 }

@@ -25,7 +25,7 @@ use crate::components::orifice::Orifice;
 use crate::components::spool_dynamics::SpoolMode;
 use crate::components::spool_valve::{PortFlows, SpoolValve};
 use crate::components::valves::solenoid_valve::{steady_flow_force, FlowForce};
-use crate::components::valves::{main_stage_flows, Ports, ValveModel};
+use crate::components::valves::{main_stage_flows, stop_events, stop_settle, Ports, ValveModel};
 
 pub const LAMBDA_A: usize = 0;
 pub const ID_A: usize = 1;
@@ -114,50 +114,6 @@ pub struct PilotOperatedValve {
     pub x_preload: f64,
     /// Stop modes of the pilot and the main spool.
     pub mode: (SpoolMode, SpoolMode),
-}
-
-/// Stop events of one spool, the force at rest on the stop given by `force_at`.
-fn stop_events(
-    mode: SpoolMode,
-    x: f64,
-    x_max: f64,
-    force_at: impl Fn(f64) -> f64,
-    g: &mut dyn FnMut(f64),
-) {
-    match mode {
-        SpoolMode::Free => {
-            g(x - x_max);
-            g(-x_max - x);
-        }
-        SpoolMode::AtMax => g(-force_at(x_max)),
-        SpoolMode::AtMin => g(force_at(-x_max)),
-    }
-}
-
-fn stop_settle(
-    mode: SpoolMode,
-    x: &mut f64,
-    v: &mut f64,
-    x_max: f64,
-    force_at: impl Fn(f64) -> f64,
-) -> SpoolMode {
-    let mut mode = mode;
-    for _ in 0..3 {
-        let next = match mode {
-            SpoolMode::Free if *x >= x_max => SpoolMode::AtMax,
-            SpoolMode::Free if *x <= -x_max => SpoolMode::AtMin,
-            SpoolMode::AtMax if force_at(x_max) < 0.0 => SpoolMode::Free,
-            SpoolMode::AtMin if force_at(-x_max) > 0.0 => SpoolMode::Free,
-            _ => break,
-        };
-        match next {
-            SpoolMode::AtMax => (*x, *v) = (x_max, 0.0),
-            SpoolMode::AtMin => (*x, *v) = (-x_max, 0.0),
-            SpoolMode::Free => {}
-        }
-        mode = next;
-    }
-    mode
 }
 
 impl PilotOperatedValve {
