@@ -7,34 +7,15 @@ and the rod chamber spike near 87 MPa, sags the supply, and leaves a marginal li
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 import fmpy
 
 from cosim_util import run_libcosim
+from servo_scenarios import start_values
 
-W = math.pi * 0.01
-Q_PUMP = 7.958e-3
-PARAMS = {
-    "supply.model": 2,            # fixed_pump
-    "control.mode": 3,            # pi_spool
-    "cylinder.A_A": 1e-3, "cylinder.A_B": 1e-3, "cylinder.stroke": 1.0,
-    "cylinder.V_A0": 3e-4, "cylinder.V_B0": 3e-4, "cylinder.y_start": 0.0,
-    "cylinder.p_A_start": 1e5, "cylinder.p_B_start": 1e5, "cylinder.C_leak": 0.0,
-    "fluid.beta": 1e9, "fluid.rho": 890.0, "fluid.air_fraction": 1e-7,
-    "friction.F_s": 0.0, "friction.F_c": 0.0, "friction.b": 0.0,
-    "valve.Cd": 0.67, "valve.w_A": W, "valve.w_B": W, "valve.c_r": 0.0,
-    "valve.overlap_PA": 1e-4, "valve.overlap_AT": 1e-4, "valve.overlap_PB": 1e-4, "valve.overlap_BT": 1e-4,
-    "valve.x_max": 0.01, "valve.omega": 200.0, "valve.zeta": 1.0,
-    "load.m": 100.0, "load.k": 100.0, "F_ext": 0.0, "p_T": 1e5,
-    "pump.D": Q_PUMP / 25.0, "pump.n": 25.0, "pump.C_leak": 0.0,
-    "supply.V": 1e-3, "supply.p_start": 1e5,
-    "relief.p_crack": 20e6, "relief.k": Q_PUMP / 1.8e6, "relief.tau": 1e-3,
-    "control.kp_spool": 0.0264249, "control.ki_spool": 0.000672426,
-    "y_ref": 0.2,
-}
+# The shipped scenario scenarios/closed-loop-step.toml is the one source of the parameters.
+PARAMS = {**start_values("closed-loop-step"), "y_ref": 0.2}
 OUT = ["y", "v", "p_A", "p_B", "x_v", "u_valve", "y_d", "p_supply", "q_pump", "q_relief", "q_P"]
 STOP, STEP = 3.0, 1e-3
 
