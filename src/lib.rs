@@ -2,6 +2,7 @@
 //! single-rod cylinder. Three layers: `fmi2` (generic FMI, C ABI), `solver` (generic
 //! numerics), `model` + `components` (the physics).
 
+pub mod ad;
 pub mod components;
 pub mod fmi2;
 pub mod model;

@@ -6,6 +6,8 @@
 //! so dQ/dΔp stays finite and the transition follows the physics of the edge, not a fixed
 //! pressure.
 
+use crate::ad::Real;
+
 /// Fluid and edge constants of an orifice.
 #[derive(Clone, Copy, Debug)]
 pub struct Orifice {
@@ -22,14 +24,32 @@ pub struct Orifice {
 impl Orifice {
     /// Volume flow [m³/s] from upstream to downstream through `area` [m²] with hydraulic
     /// diameter `d_h` [m] under `dp` = p_up − p_down [Pa]; negative when the flow reverses.
-    pub fn flow(&self, area_m2: f64, d_h_m: f64, dp_pa: f64) -> f64 {
-        if area_m2 <= 0.0 {
-            return 0.0;
+    /// Its partial derivatives are formed by hand: through √|Δp| the chain rule would give
+    /// 0·∞ at Δp = 0, where the true slope is the finite laminar conductance.
+    pub fn flow<T: Real>(&self, area_m2: T, d_h_m: T, dp_pa: T) -> T {
+        let (area, d_h, dp) = (area_m2.re(), d_h_m.re(), dp_pa.re());
+        if area <= 0.0 {
+            return T::cst(0.0);
         }
-        let vel = (2.0 * dp_pa.abs() / self.rho).sqrt(); // Bernoulli velocity [m/s]
-        let lambda = d_h_m * vel / self.nu; // eq. 27
-        let cq = self.cd * (2.0 * lambda / self.lambda_crit).tanh(); // eq. 28
-        (cq * area_m2 * vel).copysign(dp_pa)
+        let vel = (2.0 * dp.abs() / self.rho).sqrt(); // Bernoulli velocity [m/s]
+        let lambda = d_h * vel / self.nu; // eq. 27
+        let z = 2.0 * lambda / self.lambda_crit;
+        let th = z.tanh();
+        let cq = self.cd * th; // eq. 28
+        let q = (cq * area * vel).copysign(dp);
+        // Q = C_d A sgn(Δp) tanh(k v) v with k = 2 d_h / (ν λ_crit) and v = sqrt(2|Δp|/ρ):
+        // ∂Q/∂Δp = C_d A (tanh(k v)/v + k sech²(k v)) / ρ, finite (2 C_d A k / ρ) at v = 0.
+        let k = 2.0 * d_h / (self.nu * self.lambda_crit);
+        let sech2 = 1.0 - th * th;
+        let th_over_v = if z < 1e-4 {
+            k * (1.0 - z * z / 3.0)
+        } else {
+            th / vel
+        };
+        let dq_ddp = self.cd * area * (th_over_v + k * sech2) / self.rho;
+        let dz_ddh = 2.0 * vel / (self.nu * self.lambda_crit);
+        let dq_ddh = (self.cd * area * sech2 * dz_ddh * vel).copysign(dp);
+        T::lin(q, [(area_m2, q / area), (d_h_m, dq_ddh), (dp_pa, dq_ddp)])
     }
 
     /// dQ/dΔp at Δp → 0 [m³/(s·Pa)]: the laminar limit C_d (2 d_h / (ν λ_crit)) A (2/ρ).

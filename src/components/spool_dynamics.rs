@@ -1,6 +1,8 @@
 //! Spool position dynamics: a second-order lag on the command with stroke saturation (the
 //! servovalve datasheet model; Hopsan's and OpenHydraulics' "omega, zeta" spool).
 
+use crate::ad::Real;
+
 /// Natural frequency ω [rad/s], damping ratio ζ [1], stroke limit x_max [m].
 #[derive(Clone, Copy, Debug)]
 pub struct SpoolDynamics {
@@ -11,13 +13,13 @@ pub struct SpoolDynamics {
 
 impl SpoolDynamics {
     /// Commanded position [m] for a normalised command u ∈ [−1, 1].
-    pub fn reference(&self, u: f64) -> f64 {
+    pub fn reference<T: Real>(&self, u: T) -> T {
         u * self.x_max
     }
 
     /// Free spool acceleration [m/s²]: ẍ = ω² (x_ref − x) − 2 ζ ω ẋ.
-    pub fn acceleration(&self, x_ref: f64, x: f64, v: f64) -> f64 {
-        self.omega * self.omega * (x_ref - x) - 2.0 * self.zeta * self.omega * v
+    pub fn acceleration<T: Real>(&self, x_ref: T, x: T, v: T) -> T {
+        (x_ref - x) * (self.omega * self.omega) - v * (2.0 * self.zeta * self.omega)
     }
 }
 

@@ -6,6 +6,7 @@
 //! matches w_A/w_B to A_A/A_B, seed 000 §2.5).
 
 use super::orifice::Orifice;
+use crate::ad::Real;
 
 #[derive(Clone, Copy, Debug)]
 pub struct SpoolValve {
@@ -25,31 +26,31 @@ pub struct SpoolValve {
 
 /// Valve flows [m³/s]: into chamber A and into chamber B.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PortFlows {
-    pub q_a: f64,
-    pub q_b: f64,
+pub struct PortFlows<T = f64> {
+    pub q_a: T,
+    pub q_b: T,
     /// Flow drawn from port P [m³/s].
-    pub q_p: f64,
+    pub q_p: T,
 }
 
 impl SpoolValve {
     /// Flow area [m²] and hydraulic diameter [m] of an edge of width `w` opened by `s`
     /// (s = x − lap, negative when closed): A = w sqrt(max(s,0)² + c_r²) (eq. 2.2a) — a closed
     /// edge keeps the clearance gap w·c_r (C6); d_h = 4A / perimeter of the w × h slot.
-    pub fn edge(&self, w_m: f64, opening_m: f64) -> (f64, f64) {
-        let s = opening_m.max(0.0);
+    pub fn edge<T: Real>(&self, w_m: f64, opening_m: T) -> (T, T) {
+        let s = opening_m.max(T::cst(0.0));
         let h = (s * s + self.c_r * self.c_r).sqrt();
-        (w_m * h, 2.0 * w_m * h / (w_m + h))
+        (h * w_m, h * w_m * 2.0 / (h + w_m))
     }
 
-    fn edge_flow(&self, w_m: f64, opening_m: f64, dp_pa: f64) -> f64 {
+    fn edge_flow<T: Real>(&self, w_m: f64, opening_m: T, dp_pa: T) -> T {
         let (area, d_h) = self.edge(w_m, opening_m);
         self.orifice.flow(area, d_h, dp_pa)
     }
 
     /// Flows into A and B for spool position `x_v` [m] and the port pressures [Pa]. Each edge
     /// sees its own upstream and downstream pressure (pitfall 3 of seed-models.md).
-    pub fn flows(&self, x_v: f64, p_s: f64, p_t: f64, p_a: f64, p_b: f64) -> PortFlows {
+    pub fn flows<T: Real>(&self, x_v: T, p_s: T, p_t: T, p_a: T, p_b: T) -> PortFlows<T> {
         let q_pa = self.edge_flow(self.w_a, x_v - self.overlap_pa, p_s - p_a);
         let q_at = self.edge_flow(self.w_a, -x_v - self.overlap_at, p_a - p_t);
         let q_pb = self.edge_flow(self.w_b, -x_v - self.overlap_pb, p_s - p_b);

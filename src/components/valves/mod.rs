@@ -40,18 +40,41 @@ pub mod solenoid_valve;
 use super::spool_dynamics::SpoolMode;
 pub use super::spool_valve::PortFlows;
 use super::spool_valve::SpoolValve;
+use crate::ad::Real;
 
 /// Pressures at the valve's four ports [Pa].
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Ports {
+pub struct Ports<T = f64> {
     /// Supply P [Pa].
-    pub p_s: f64,
+    pub p_s: T,
     /// Tank T [Pa].
-    pub p_t: f64,
+    pub p_t: T,
     /// Work port A [Pa].
-    pub p_a: f64,
+    pub p_a: T,
     /// Work port B [Pa].
-    pub p_b: f64,
+    pub p_b: T,
+}
+
+impl<T: Real> Ports<T> {
+    /// The pressures' values (for the parts of a model that are not differentiated).
+    pub fn re(&self) -> Ports {
+        Ports {
+            p_s: self.p_s.re(),
+            p_t: self.p_t.re(),
+            p_a: self.p_a.re(),
+            p_b: self.p_b.re(),
+        }
+    }
+}
+
+/// The smooth part of a valve with `M` states, generic over the number type so that the
+/// servo model's Jacobian comes from automatic differentiation ([`crate::ad`]): the same code
+/// runs on f64 in the simulation. Within a mode (a spool stop, a PWM phase) it is smooth.
+pub trait ValveDynamics<const M: usize> {
+    /// dx/dt of the valve's own states for command `u` [1] in the current mode.
+    fn rhs_t<T: Real>(&self, u: T, ports: &Ports<T>, x: &[T; M], dx: &mut [T; M]);
+    /// Flows into A and B and out of P [m³/s].
+    fn flows_t<T: Real>(&self, x: &[T; M], ports: &Ports<T>) -> PortFlows<T>;
 }
 
 /// A valve with `M` states of its own and a stop mode (see the module doc).
@@ -82,7 +105,7 @@ pub trait ValveModel<const M: usize> {
 /// The four-edge main stage of a valve, as the servo model's [`SpoolValve`] has it: a spool
 /// model hands its position to `flows` (so the laps, leakage and laminar transition are the
 /// same in every member of the family).
-pub fn main_stage_flows(stage: &SpoolValve, x_v: f64, ports: &Ports) -> PortFlows {
+pub fn main_stage_flows<T: Real>(stage: &SpoolValve, x_v: T, ports: &Ports<T>) -> PortFlows<T> {
     stage.flows(x_v, ports.p_s, ports.p_t, ports.p_a, ports.p_b)
 }
 
