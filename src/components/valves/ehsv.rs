@@ -36,7 +36,9 @@
 //! at rated current on an unloaded actuator), ±0.5 mm stops, jet angle 69°, damping length
 //! 10 mm.
 
-use super::{bisect, stop_events, stop_settle, Ports, ValveModel};
+use super::solenoid_valve::sqrt_cusp;
+use super::{bisect, stop_events, stop_settle, Ports, ValveDynamics, ValveModel};
+use crate::ad::Real;
 use crate::components::orifice::Orifice;
 use crate::components::spool_dynamics::SpoolMode;
 use crate::components::spool_valve::{PortFlows, SpoolValve};
@@ -177,9 +179,9 @@ impl Default for Ehsv {
 }
 
 /// A metering edge of one spool: its opening past the lap [m] and its drop [Pa].
-struct Metering {
-    opening: f64,
-    dp: f64,
+struct Metering<T> {
+    opening: T,
+    dp: T,
 }
 
 impl Pilot {
@@ -192,16 +194,17 @@ impl Pilot {
         std::f64::consts::PI * 0.25 * self.d_n * self.d_n
     }
     /// Inflow through a fixed restrictor from P_s into a chamber at `p` [m³/s].
-    pub fn restrictor_flow(&self, p_s: f64, p: f64) -> f64 {
-        self.orifice.flow(self.a_o(), self.d_o, p_s - p)
+    pub fn restrictor_flow<T: Real>(&self, p_s: T, p: T) -> T {
+        self.orifice
+            .flow(T::cst(self.a_o()), T::cst(self.d_o), p_s - p)
     }
     /// Outflow through a nozzle with curtain gap `gap` [m] from a chamber at `p` [m³/s]:
     /// area π d_n·gap, hydraulic diameter 2·gap (an annular slit).
-    pub fn nozzle_flow(&self, gap: f64, p: f64) -> f64 {
-        let gap = gap.max(0.0);
+    pub fn nozzle_flow<T: Real>(&self, gap: T, p: T) -> T {
+        let gap = gap.max(T::cst(0.0));
         self.orifice.flow(
-            std::f64::consts::PI * self.d_n * gap,
-            2.0 * gap,
+            gap * (std::f64::consts::PI * self.d_n),
+            gap * 2.0,
             p - self.p_c,
         )
     }
@@ -220,30 +223,36 @@ impl Pilot {
 
 impl Ehsv {
     /// Torque-motor current [A] for the command u.
-    pub fn current(&self, u: f64) -> f64 {
+    pub fn current<T: Real>(&self, u: T) -> T {
         u.clamp(-1.0, 1.0) * self.motor.i_rated
     }
 
     /// Flapper displacement x_f = r θ [m].
-    pub fn flapper(&self, theta: f64) -> f64 {
-        self.motor.r * theta
+    pub fn flapper<T: Real>(&self, theta: T) -> T {
+        theta * self.motor.r
     }
 
     /// Net nozzle reaction torque T_f [N·m] on the flapper (F_x − F_y)·r from (3.2)–(3.3)
     /// unexpanded: F = (P − P_c)[a_n + 4π C_qn² gap²] on each side.
-    pub fn nozzle_torque(&self, theta: f64, p_a: f64, p_b: f64) -> f64 {
+    pub fn nozzle_torque<T: Real>(&self, theta: T, p_a: T, p_b: T) -> T {
         let pl = &self.pilot;
         let x_f = self.flapper(theta);
         let c = 4.0 * std::f64::consts::PI * pl.orifice.cd * pl.orifice.cd;
-        let f_x = (p_a - pl.p_c) * (pl.a_n() + c * (pl.x_f0 - x_f).powi(2));
-        let f_y = (p_b - pl.p_c) * (pl.a_n() + c * (pl.x_f0 + x_f).powi(2));
+        let f_x = (p_a - pl.p_c) * ((T::cst(pl.x_f0) - x_f).powi(2) * c + pl.a_n());
+        let f_y = (p_b - pl.p_c) * ((x_f + pl.x_f0).powi(2) * c + pl.a_n());
         (f_x - f_y) * self.motor.r
     }
 
     /// The metering edge open for a spool at `x` [m] on work port pressure `p_w` [Pa]:
     /// `inlet_positive` = the spool feeds the port from P for x > 0 (spool A), else drains it
     /// to T for x > 0 (spool B).
-    fn metering(&self, x: f64, p_w: f64, inlet_positive: bool, p: &Ports) -> [Metering; 2] {
+    fn metering<T: Real>(
+        &self,
+        x: T,
+        p_w: T,
+        inlet_positive: bool,
+        p: &Ports<T>,
+    ) -> [Metering<T>; 2] {
         let v = &self.stage;
         let (inlet, outlet) = if inlet_positive {
             (x - v.overlap_pa, -x - v.overlap_at)
@@ -264,7 +273,7 @@ impl Ehsv {
 
     /// Flow into the work port through one spool: inlet minus outlet edge [m³/s], and the
     /// inlet flow alone (drawn from P).
-    fn spool_flow(&self, x: f64, p_w: f64, inlet_positive: bool, p: &Ports) -> (f64, f64) {
+    fn spool_flow<T: Real>(&self, x: T, p_w: T, inlet_positive: bool, p: &Ports<T>) -> (T, T) {
         let [i, o] = self.metering(x, p_w, inlet_positive, p).map(|m| {
             let (area, d_h) = self.stage.edge(self.stage.w_a, m.opening);
             self.stage.orifice.flow(area, d_h, m.dp)
@@ -274,14 +283,14 @@ impl Ehsv {
 
     /// Flow force on a spool along +x [N]: steady jet momentum of each edge, closing it
     /// (3.10), and the transient damping ρ L_s dQ/dt of the open edges.
-    pub fn spool_flow_force(
+    pub fn spool_flow_force<T: Real>(
         &self,
-        x: f64,
-        v: f64,
-        p_w: f64,
+        x: T,
+        v: T,
+        p_w: T,
         inlet_positive: bool,
-        p: &Ports,
-    ) -> f64 {
+        p: &Ports<T>,
+    ) -> T {
         let (o, s, c_r) = (&self.stage.orifice, &self.spool, self.stage.c_r);
         let w = self.stage.w_a;
         let edges = self.metering(x, p_w, inlet_positive, p);
@@ -297,22 +306,77 @@ impl Ehsv {
             .map(|(m, dir)| {
                 let (area, d_h) = self.stage.edge(w, m.opening);
                 let q = o.flow(area, d_h, m.dp).abs();
-                let v_jet = s.c_vel * (2.0 * m.dp.abs() / o.rho).sqrt();
-                let steady = -dir * o.rho * q * v_jet * s.jet_angle.cos();
+                let v_jet = sqrt_cusp(m.dp.abs() * 2.0 / o.rho) * s.c_vel;
+                let steady = q * (-dir * o.rho) * v_jet * s.jet_angle.cos();
                 let da_dx = if m.opening > 0.0 {
-                    w * m.opening / m.opening.hypot(c_r)
+                    m.opening * w / m.opening.hypot(T::cst(c_r))
                 } else {
-                    0.0
+                    T::cst(0.0)
                 };
-                steady - o.cd * s.l_s * da_dx * (2.0 * o.rho * m.dp.abs()).sqrt() * v
+                steady - da_dx * (o.cd * s.l_s) * sqrt_cusp(m.dp.abs() * (2.0 * o.rho)) * v
             })
-            .sum()
+            .fold(T::cst(-0.0), |sum, f| sum + f) // −0.0: where f64's Sum starts
     }
 
     /// Net force on a spool [N] at rest or moving (3.9).
-    fn spool_force(&self, x: f64, v: f64, dp_pilot: f64, p_w: f64, inlet: bool, p: &Ports) -> f64 {
+    fn spool_force<T: Real>(
+        &self,
+        x: T,
+        v: T,
+        dp_pilot: T,
+        p_w: T,
+        inlet: bool,
+        p: &Ports<T>,
+    ) -> T {
         let s = &self.spool;
-        dp_pilot * s.a_s - 2.0 * s.k_s * x - s.b_s * v + self.spool_flow_force(x, v, p_w, inlet, p)
+        dp_pilot * s.a_s - x * (2.0 * s.k_s) - v * s.b_s
+            + self.spool_flow_force(x, v, p_w, inlet, p)
+    }
+}
+
+/// The armature, the pilot chambers, and each spool's force balance while free (at rest on a
+/// stop).
+impl ValveDynamics<8> for Ehsv {
+    fn rhs_t<T: Real>(&self, u: T, p: &Ports<T>, x: &[T; 8], dx: &mut [T; 8]) {
+        let (m, pl) = (&self.motor, &self.pilot);
+        let (theta, omega, p_a, p_b) = (x[THETA], x[OMEGA], x[P_A], x[P_B]);
+        let x_f = self.flapper(theta);
+        // (3.1), (3.5)
+        let t_d = self.current(u) * m.k_i + theta * m.k_m;
+        dx[THETA] = omega;
+        dx[OMEGA] =
+            (t_d - theta * m.k_a - omega * m.b_a - self.nozzle_torque(theta, p_a, p_b)) / m.j_a;
+        // (3.6), (3.7): spools moving up enlarge chamber a and shrink chamber b.
+        let displaced = (x[V_A] + x[V_B]) * self.spool.a_s;
+        let q_a = pl.restrictor_flow(p.p_s, p_a) - pl.nozzle_flow(T::cst(pl.x_f0) - x_f, p_a);
+        let q_b = pl.restrictor_flow(p.p_s, p_b) - pl.nozzle_flow(x_f + pl.x_f0, p_b);
+        dx[P_A] = (q_a - displaced) * (pl.beta / pl.v_a);
+        dx[P_B] = (q_b + displaced) * (pl.beta / pl.v_b);
+        // (3.9), (3.9a)
+        let dp = p_a - p_b;
+        let spools = [
+            (X_A, V_A, p.p_a, true, self.mode.0),
+            (X_B, V_B, p.p_b, false, self.mode.1),
+        ];
+        for (ix, iv, p_w, inlet, mode) in spools {
+            (dx[ix], dx[iv]) = match mode {
+                SpoolMode::Free => (
+                    x[iv],
+                    self.spool_force(x[ix], x[iv], dp, p_w, inlet, p) / self.spool.m_s,
+                ),
+                SpoolMode::AtMax | SpoolMode::AtMin => (T::cst(0.0), T::cst(0.0)),
+            };
+        }
+    }
+    fn flows_t<T: Real>(&self, x: &[T; 8], p: &Ports<T>) -> PortFlows<T> {
+        // (3.14), (3.15) with both branches: spool A feeds A, spool B drains B for x > 0.
+        let (q_a, in_a) = self.spool_flow(x[X_A], p.p_a, true, p);
+        let (q_b, in_b) = self.spool_flow(x[X_B], p.p_b, false, p);
+        PortFlows {
+            q_a,
+            q_b,
+            q_p: in_a + in_b,
+        }
     }
 }
 
@@ -344,45 +408,10 @@ impl ValveModel<8> for Ehsv {
         ]
     }
     fn rhs(&self, u: f64, p: &Ports, x: &[f64; 8], dx: &mut [f64; 8]) {
-        let (m, pl) = (&self.motor, &self.pilot);
-        let (theta, omega, p_a, p_b) = (x[THETA], x[OMEGA], x[P_A], x[P_B]);
-        let x_f = self.flapper(theta);
-        // (3.1), (3.5)
-        let t_d = m.k_i * self.current(u) + m.k_m * theta;
-        dx[THETA] = omega;
-        dx[OMEGA] =
-            (t_d - m.k_a * theta - m.b_a * omega - self.nozzle_torque(theta, p_a, p_b)) / m.j_a;
-        // (3.6), (3.7): spools moving up enlarge chamber a and shrink chamber b.
-        let displaced = self.spool.a_s * (x[V_A] + x[V_B]);
-        let q_a = pl.restrictor_flow(p.p_s, p_a) - pl.nozzle_flow(pl.x_f0 - x_f, p_a);
-        let q_b = pl.restrictor_flow(p.p_s, p_b) - pl.nozzle_flow(pl.x_f0 + x_f, p_b);
-        dx[P_A] = pl.beta / pl.v_a * (q_a - displaced);
-        dx[P_B] = pl.beta / pl.v_b * (q_b + displaced);
-        // (3.9), (3.9a)
-        let dp = p_a - p_b;
-        let spools = [
-            (X_A, V_A, p.p_a, true, self.mode.0),
-            (X_B, V_B, p.p_b, false, self.mode.1),
-        ];
-        for (ix, iv, p_w, inlet, mode) in spools {
-            (dx[ix], dx[iv]) = match mode {
-                SpoolMode::Free => (
-                    x[iv],
-                    self.spool_force(x[ix], x[iv], dp, p_w, inlet, p) / self.spool.m_s,
-                ),
-                SpoolMode::AtMax | SpoolMode::AtMin => (0.0, 0.0),
-            };
-        }
+        self.rhs_t(u, p, x, dx);
     }
     fn flows(&self, x: &[f64; 8], p: &Ports) -> PortFlows {
-        // (3.14), (3.15) with both branches: spool A feeds A, spool B drains B for x > 0.
-        let (q_a, in_a) = self.spool_flow(x[X_A], p.p_a, true, p);
-        let (q_b, in_b) = self.spool_flow(x[X_B], p.p_b, false, p);
-        PortFlows {
-            q_a,
-            q_b,
-            q_p: in_a + in_b,
-        }
+        self.flows_t(x, p)
     }
     fn events(&self, _: f64, _: f64, p: &Ports, x: &[f64; 8], g: &mut dyn FnMut(f64)) {
         let dp = x[P_A] - x[P_B];
@@ -419,5 +448,50 @@ impl ValveModel<8> for Ehsv {
     }
     fn admissible(&self, x: &[f64; 8]) -> bool {
         x.iter().all(|v| v.is_finite()) && self.flapper(x[THETA]).abs() < self.pilot.x_f0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::components::valves::ad_check::check_jacobian;
+
+    #[test]
+    fn dual_jacobian_matches_central_differences() {
+        // Smooth pieces (no point within a step of a kink): the differences' truncation and
+        // rounding set the bound, 1e-6 of the row's largest entry.
+        const TOL: f64 = 1e-6;
+        // At Δp = 0 the orifice law has a Δp·|Δp| term, whose central difference is off by
+        // O(step): the bound there is the differences'.
+        const TOL_ZERO_DROP: f64 = 1e-4;
+        let ports = |p_a, p_b| Ports {
+            p_s: 7.5e6,
+            p_t: 1e5,
+            p_a,
+            p_b,
+        };
+        let mut v = Ehsv::default();
+        let scale = v.scale();
+        let check = |v: &Ehsv, label, u, p, x, tol| {
+            check_jacobian::<_, 8, 13>(v, label, u, p, x, scale, tol);
+        };
+        // θ, θ̇, P_a, P_b, x_a, ẋ_a, x_b, ẋ_b
+        let x = [1e-3, 0.5, 4.2e6, 3.3e6, 0.2e-3, 0.01, 0.25e-3, -0.02];
+        check(&v, "free mid-stroke", 0.5, ports(4e6, 3e6), x, TOL);
+        // Both spools within their 1 µm clearance of the edges: the laminar region.
+        let x = [-2e-4, -0.1, 3.7e6, 3.8e6, 1e-6, 0.002, -0.5e-6, 0.001];
+        check(&v, "at the edges", -0.05, ports(4e6, 3e6), x, TOL);
+        // Chamber a above supply (its restrictor flows back), p_A above supply and p_B below
+        // tank (both spools' open edges flow back).
+        let x = [-2e-3, -1.0, 7.6e6, 1.2e6, 0.3e-3, 0.02, 0.1e-3, -0.01];
+        check(&v, "reversed", -0.8, ports(7.8e6, 0.5e5), x, TOL);
+        // Spool B open to tank at zero drop, where its flow reverses (the flow forces' √|Δp|
+        // cusp, slope taken as 0); chamber b at supply, its restrictor at zero drop.
+        let x = [-2e-3, -1.0, 6e6, 7.5e6, 0.3e-3, 0.02, 0.1e-3, -0.01];
+        check(&v, "zero drop", -0.8, ports(7.8e6, 1e5), x, TOL_ZERO_DROP);
+        v.mode = (SpoolMode::AtMax, SpoolMode::AtMin);
+        let (x_max, p0) = (v.spool.x_max, 3.75e6);
+        let x = [3e-3, 0.0, p0 + 1e5, p0 - 1e5, x_max, 0.0, -x_max, 0.0];
+        check(&v, "on the stops", 0.9, ports(5e6, 2e6), x, TOL);
     }
 }

@@ -31,6 +31,8 @@
 //! The servo model then places the `M` states after its own, forwards rhs/events/settle, and
 //! takes q_A, q_B, q_P from `flows` instead of `SpoolValve::flows`.
 
+#[cfg(test)]
+mod ad_check;
 pub mod datasheet;
 pub mod ehsv;
 pub mod pilot_operated;

@@ -12,7 +12,8 @@
 //! reference is sign(u)·(d + (1 − d)|u|)·x_max, made continuous through a small linear band
 //! |u| < u_ε around zero so a closed loop does not chatter on the jump.
 
-use super::{main_stage_flows, Ports, ValveModel};
+use super::{main_stage_flows, Ports, ValveDynamics, ValveModel};
+use crate::ad::Real;
 use crate::components::spool_dynamics::{SpoolDynamics, SpoolMode};
 use crate::components::spool_valve::{PortFlows, SpoolValve};
 
@@ -54,21 +55,38 @@ impl ProportionalValve {
     }
 
     /// Spool reference [m] for the command `u` [1], after the optional deadband jump.
-    pub fn reference(&self, u: f64) -> f64 {
+    pub fn reference<T: Real>(&self, u: T) -> T {
         let u = u.clamp(-1.0, 1.0);
         let shaped = match self.compensation {
             None => u,
             Some(eps) => {
-                let jump = |a: f64| self.deadband + (1.0 - self.deadband) * a;
                 if u.abs() >= eps {
-                    jump(u.abs()).copysign(u)
+                    self.jump(u.abs()).copysign(u.re())
                 } else {
                     // The line through 0 that meets the jump at ±u_ε.
-                    u * jump(eps) / eps
+                    u * self.jump(eps) / eps
                 }
             }
         };
         self.spool.reference(shaped)
+    }
+
+    /// The compensated command d + (1 − d)·a [1] for a command magnitude `a` [1].
+    fn jump<T: Real>(&self, a: T) -> T {
+        a * (1.0 - self.deadband) + self.deadband
+    }
+}
+
+/// Free, the spool is the second-order lag on the reference; on a stop it rests.
+impl ValveDynamics<2> for ProportionalValve {
+    fn rhs_t<T: Real>(&self, u: T, _: &Ports<T>, x: &[T; 2], dx: &mut [T; 2]) {
+        *dx = match self.mode {
+            SpoolMode::Free => [x[1], self.spool.acceleration(self.reference(u), x[0], x[1])],
+            SpoolMode::AtMax | SpoolMode::AtMin => [T::cst(0.0); 2],
+        };
+    }
+    fn flows_t<T: Real>(&self, x: &[T; 2], ports: &Ports<T>) -> PortFlows<T> {
+        main_stage_flows(&self.stage, x[0], ports)
     }
 }
 
@@ -84,14 +102,11 @@ impl ValveModel<2> for ProportionalValve {
     fn scale(&self) -> [f64; 2] {
         [self.spool.x_max, self.spool.x_max * self.spool.omega]
     }
-    fn rhs(&self, u: f64, _: &Ports, x: &[f64; 2], dx: &mut [f64; 2]) {
-        *dx = match self.mode {
-            SpoolMode::Free => [x[1], self.spool.acceleration(self.reference(u), x[0], x[1])],
-            SpoolMode::AtMax | SpoolMode::AtMin => [0.0; 2],
-        };
+    fn rhs(&self, u: f64, ports: &Ports, x: &[f64; 2], dx: &mut [f64; 2]) {
+        self.rhs_t(u, ports, x, dx);
     }
     fn flows(&self, x: &[f64; 2], ports: &Ports) -> PortFlows {
-        main_stage_flows(&self.stage, x[0], ports)
+        self.flows_t(x, ports)
     }
     fn events(&self, _: f64, u: f64, _: &Ports, x: &[f64; 2], g: &mut dyn FnMut(f64)) {
         self.spool
@@ -112,8 +127,14 @@ impl ValveModel<2> for ProportionalValve {
 mod tests {
     use super::*;
     use crate::components::orifice::Orifice;
+    use crate::components::valves::ad_check::check_jacobian;
 
     fn valve(deadband: f64, compensation: Option<f64>) -> ProportionalValve {
+        with_clearance(deadband, compensation, 0.0)
+    }
+
+    /// The valve with radial clearance `c_r` [m] at its edges.
+    fn with_clearance(deadband: f64, compensation: Option<f64>, c_r: f64) -> ProportionalValve {
         let stage = SpoolValve {
             w_a: 0.012,
             w_b: 0.012,
@@ -121,7 +142,7 @@ mod tests {
             overlap_at: 0.0,
             overlap_pb: 0.0,
             overlap_bt: 0.0,
-            c_r: 0.0,
+            c_r,
             orifice: Orifice {
                 cd: 0.61,
                 lambda_crit: 100.0,
@@ -152,5 +173,40 @@ mod tests {
         assert_eq!(v.reference(0.0), 0.0);
         // Without compensation the spool follows the command.
         assert_eq!(valve(0.12, None).reference(0.5), 0.5e-3);
+    }
+
+    #[test]
+    fn dual_jacobian_matches_central_differences() {
+        // Smooth pieces (no point within a step of a kink): the differences' truncation and
+        // rounding set the bound, 1e-6 of the row's largest entry.
+        const TOL: f64 = 1e-6;
+        let (x_max, lap) = (1e-3, 0.12e-3);
+        let ports = |p_a, p_b| Ports {
+            p_s: 21e6,
+            p_t: 1e5,
+            p_a,
+            p_b,
+        };
+        let mut v = with_clearance(0.12, Some(0.01), 3e-6);
+        let scale = v.scale();
+        let check = |v: &ProportionalValve, label, u, p, x| {
+            check_jacobian::<_, 2, 7>(v, label, u, p, x, scale, TOL);
+        };
+        check(&v, "free mid-stroke", 0.4, ports(8e6, 6e6), [0.5e-3, 0.1]);
+        // 1 µm past the lap, in the linear band of the jump: the laminar leak-to-flow region.
+        let x = [lap + 1e-6, -0.02];
+        check(&v, "at an edge", 0.004, ports(8e6, 6e6), x);
+        // Overrunning load: p_A above supply, p_B below tank, both open edges flow backwards.
+        check(&v, "reversed", -0.6, ports(23e6, 0.5e5), [0.3e-3, -0.2]);
+        v.mode = SpoolMode::AtMax;
+        check(&v, "on the stop", 0.9, ports(8e6, 6e6), [x_max, 0.0]);
+        let uncompensated = with_clearance(0.12, None, 3e-6);
+        check(
+            &uncompensated,
+            "no jump",
+            -0.3,
+            ports(5e6, 9e6),
+            [-0.4e-3, 0.3],
+        );
     }
 }

@@ -18,7 +18,8 @@
 //! that seed-models.md §2 C13 calls usual; damping lengths of opposite sign and equal size, so
 //! (2.7c) holds and the transient flow force cancels at equal drops.
 
-use super::{bisect, main_stage_flows, stop_events, stop_settle, Ports, ValveModel};
+use super::{bisect, main_stage_flows, stop_events, stop_settle, Ports, ValveDynamics, ValveModel};
+use crate::ad::Real;
 use crate::components::orifice::Orifice;
 use crate::components::spool_dynamics::SpoolMode;
 use crate::components::spool_valve::{PortFlows, SpoolValve};
@@ -48,8 +49,8 @@ impl Solenoid {
     }
     /// Pull across a gap `gap` [m] at current `i` [A]: F = M_a² μ_a A_a/(2 g²) = k_sol i²/g²
     /// [N] (2.10, iron reluctance neglected).
-    pub fn force(&self, i: f64, gap: f64) -> f64 {
-        self.k_sol() * i * i / (gap * gap)
+    pub fn force<T: Real>(&self, i: T, gap: T) -> T {
+        i * self.k_sol() * i / (gap * gap)
     }
     /// Force constant k_f = 2N² I μ_a A_a / g0² [N/A] of the pair at bias current `i_bias` (2.11).
     pub fn k_f(&self, i_bias: f64) -> f64 {
@@ -61,8 +62,8 @@ impl Solenoid {
         self.k_f(i_bias) * i_bias / self.g0
     }
     /// di/dt [A/s] of L di/dt + R i = V (2.13a).
-    pub fn current_rate(&self, v: f64, i: f64) -> f64 {
-        (v - self.r_coil * i) / self.l_coil
+    pub fn current_rate<T: Real>(&self, v: T, i: T) -> T {
+        (v - i * self.r_coil) / self.l_coil
     }
     /// Largest current [A] at which one solenoid alone, against a spring `k_s` [N/m] and no
     /// other force, has a steady position: i_c² = 4 k_s g0³ / (27 k_sol), reached at x = g0/3
@@ -122,10 +123,10 @@ pub struct SolenoidValve {
 
 /// One metering edge at a state: width [m], opening past its lap [m], drop [Pa], the sign of
 /// x that opens it, its damping length [m].
-struct Edge {
+struct Edge<T> {
     w: f64,
-    opening: f64,
-    dp: f64,
+    opening: T,
+    dp: T,
     dir: f64,
     l_damp: f64,
 }
@@ -176,11 +177,14 @@ impl Default for SolenoidValve {
 
 impl SolenoidValve {
     /// Coil voltages V1, V2 [V] for the command u.
-    pub fn voltages(&self, u: f64) -> (f64, f64) {
+    pub fn voltages<T: Real>(&self, u: T) -> (T, T) {
         let u = u.clamp(-1.0, 1.0);
+        let zero = T::cst(0.0);
         match self.drive {
-            Drive::BiSolenoid { v_bias } => (v_bias + u * self.v_max, v_bias - u * self.v_max),
-            Drive::SingleActive => (u.max(0.0) * self.v_max, (-u).max(0.0) * self.v_max),
+            Drive::BiSolenoid { v_bias } => {
+                (u * self.v_max + v_bias, T::cst(v_bias) - u * self.v_max)
+            }
+            Drive::SingleActive => (u.max(zero) * self.v_max, (-u).max(zero) * self.v_max),
         }
     }
 
@@ -191,26 +195,26 @@ impl SolenoidValve {
     }
 
     /// Net solenoid force [N]: solenoid 1 across g0 − x minus solenoid 2 across g0 + x (2.11).
-    pub fn magnetic_force(&self, i1: f64, i2: f64, x: f64) -> f64 {
+    pub fn magnetic_force<T: Real>(&self, i1: T, i2: T, x: T) -> T {
         let s = &self.solenoid;
-        s.force(i1, s.g0 - x) - s.force(i2, s.g0 + x)
+        s.force(i1, T::cst(s.g0) - x) - s.force(i2, x + s.g0)
     }
 
     /// Steady flow force [N] along +x of this valve's edges ([`steady_flow_force`]).
-    pub fn steady_flow_force(&self, x: f64, p: &Ports) -> f64 {
+    pub fn steady_flow_force<T: Real>(&self, x: T, p: &Ports<T>) -> T {
         steady_flow_force(&self.stage, &self.flow_force, x, p)
     }
 
     /// Transient flow-force damping [N·s/m] of this valve's edges ([`transient_damping`]).
-    pub fn transient_damping(&self, x: f64, p: &Ports) -> f64 {
+    pub fn transient_damping<T: Real>(&self, x: T, p: &Ports<T>) -> T {
         transient_damping(&self.stage, &self.flow_force, x, p)
     }
 
     /// Net force on the spool [N] at currents i1, i2, position x, velocity v (2.12a with the
     /// flow forces as F_e).
-    pub fn net_force(&self, i1: f64, i2: f64, x: f64, v: f64, p: &Ports) -> f64 {
-        let damping = self.b + self.transient_damping(x, p);
-        self.magnetic_force(i1, i2, x) - self.k_s * x - damping * v + self.steady_flow_force(x, p)
+    pub fn net_force<T: Real>(&self, i1: T, i2: T, x: T, v: T, p: &Ports<T>) -> T {
+        let damping = self.transient_damping(x, p) + self.b;
+        self.magnetic_force(i1, i2, x) - x * self.k_s - damping * v + self.steady_flow_force(x, p)
     }
 
     /// Steady spool position [m] for the command u once the coil and spool transients have
@@ -254,7 +258,7 @@ impl SolenoidValve {
 }
 
 /// The four metering edges of `v` at spool position `x` (flow-force damping lengths from `f`).
-fn edges(v: &SpoolValve, f: &FlowForce, x: f64, p: &Ports) -> [Edge; 4] {
+fn edges<T: Real>(v: &SpoolValve, f: &FlowForce, x: T, p: &Ports<T>) -> [Edge<T>; 4] {
     let e = |w, opening, dp, dir, l_damp| Edge {
         w,
         opening,
@@ -273,32 +277,57 @@ fn edges(v: &SpoolValve, f: &FlowForce, x: f64, p: &Ports) -> [Edge; 4] {
 /// Steady flow force [N] along +x on a four-edge spool: each edge's jet momentum ρ|Q| V_j cos α
 /// with V_j = C_vp √(2|Δp|/ρ) pushes towards closing that edge (2.4a); in the turbulent limit
 /// 2 C_dp C_vp A Δp cos α with A = w √(s² + c_r²).
-pub fn steady_flow_force(v: &SpoolValve, f: &FlowForce, x: f64, p: &Ports) -> f64 {
+pub fn steady_flow_force<T: Real>(v: &SpoolValve, f: &FlowForce, x: T, p: &Ports<T>) -> T {
     let o = &v.orifice;
     edges(v, f, x, p)
         .iter()
         .map(|e| {
             let (area, d_h) = v.edge(e.w, e.opening);
             let q = o.flow(area, d_h, e.dp).abs();
-            let v_jet = f.c_vel * (2.0 * e.dp.abs() / o.rho).sqrt();
-            -e.dir * o.rho * q * v_jet * f.jet_angle.cos()
+            let v_jet = sqrt_cusp(e.dp.abs() * 2.0 / o.rho) * f.c_vel;
+            q * (-e.dir * o.rho) * v_jet * f.jet_angle.cos()
         })
-        .sum()
+        .fold(T::cst(-0.0), |sum, f_e| sum + f_e) // −0.0: where f64's Sum starts
 }
 
 /// Transient flow-force damping coefficient C_tf [N·s/m] of a four-edge spool, the force being
 /// −C_tf·ẋ: ρL dQ/dt of each edge with dQ/dt = C_dp (dA/dx) √(2Δp/ρ) ẋ (2.6, 2.7a–b),
 /// dA/dx = w s/√(s² + c_r²) of the area law (2.2a) so a closed edge adds nothing.
-pub fn transient_damping(v: &SpoolValve, f: &FlowForce, x: f64, p: &Ports) -> f64 {
+pub fn transient_damping<T: Real>(v: &SpoolValve, f: &FlowForce, x: T, p: &Ports<T>) -> T {
     let (o, c_r) = (&v.orifice, v.c_r);
     edges(v, f, x, p)
         .iter()
         .filter(|e| e.opening > 0.0)
         .map(|e| {
-            let da_dx = e.w * e.opening / (e.opening.hypot(c_r));
-            o.cd * e.l_damp * da_dx * (2.0 * o.rho * e.dp.abs()).sqrt()
+            let da_dx = e.opening * e.w / e.opening.hypot(T::cst(c_r));
+            da_dx * (o.cd * e.l_damp) * sqrt_cusp(e.dp.abs() * (2.0 * o.rho))
         })
-        .sum()
+        .fold(T::cst(-0.0), |sum, c| sum + c) // −0.0: where f64's Sum starts
+}
+
+/// √r of a radicand `r` ∝ |Δp| ≥ 0, its infinite slope at r = 0 taken as 0 (by hand, as the
+/// chain rule would give ∞, and ∞·0 = NaN even in unseeded directions): a jet speed multiplies
+/// a flow that vanishes there, so the product's true slope is 0; a damping coefficient ∝ √|Δp|
+/// has a cusp there (one-sided slopes ±∞ in Δp), and 0 is what a central difference sees.
+pub(super) fn sqrt_cusp<T: Real>(r: T) -> T {
+    let root = r.re().sqrt();
+    r.chain(root, if root > 0.0 { 0.5 / root } else { 0.0 })
+}
+
+/// The coils' RL circuits always; the spool's force balance while free, at rest on a stop.
+impl ValveDynamics<4> for SolenoidValve {
+    fn rhs_t<T: Real>(&self, u: T, p: &Ports<T>, x: &[T; 4], dx: &mut [T; 4]) {
+        let (v1, v2) = self.voltages(u);
+        dx[0] = self.solenoid.current_rate(v1, x[0]);
+        dx[1] = self.solenoid.current_rate(v2, x[1]);
+        (dx[2], dx[3]) = match self.mode {
+            SpoolMode::Free => (x[3], self.net_force(x[0], x[1], x[2], x[3], p) / self.mass),
+            SpoolMode::AtMax | SpoolMode::AtMin => (T::cst(0.0), T::cst(0.0)),
+        };
+    }
+    fn flows_t<T: Real>(&self, x: &[T; 4], p: &Ports<T>) -> PortFlows<T> {
+        main_stage_flows(&self.stage, x[2], p)
+    }
 }
 
 impl ValveModel<4> for SolenoidValve {
@@ -316,16 +345,10 @@ impl ValveModel<4> for SolenoidValve {
         [i, i, self.x_max, self.x_max * omega]
     }
     fn rhs(&self, u: f64, p: &Ports, x: &[f64; 4], dx: &mut [f64; 4]) {
-        let (v1, v2) = self.voltages(u);
-        dx[0] = self.solenoid.current_rate(v1, x[0]);
-        dx[1] = self.solenoid.current_rate(v2, x[1]);
-        (dx[2], dx[3]) = match self.mode {
-            SpoolMode::Free => (x[3], self.net_force(x[0], x[1], x[2], x[3], p) / self.mass),
-            SpoolMode::AtMax | SpoolMode::AtMin => (0.0, 0.0),
-        };
+        self.rhs_t(u, p, x, dx);
     }
     fn flows(&self, x: &[f64; 4], p: &Ports) -> PortFlows {
-        main_stage_flows(&self.stage, x[2], p)
+        self.flows_t(x, p)
     }
     fn events(&self, _: f64, _: f64, p: &Ports, x: &[f64; 4], g: &mut dyn FnMut(f64)) {
         let force_at = |x_s: f64| self.net_force(x[0], x[1], x_s, 0.0, p);
@@ -346,6 +369,7 @@ impl ValveModel<4> for SolenoidValve {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::components::valves::ad_check::check_jacobian;
 
     #[test]
     fn c15_force_law_scales_with_current_squared_and_inverse_gap_squared() {
@@ -358,5 +382,41 @@ mod tests {
         assert!((f / (m_a * m_a * MU_0 * s.area / (2.0 * 4e-6)) - 1.0).abs() < 1e-12);
         assert!((s.force(0.6, 2e-3) / f - 4.0).abs() < 1e-12);
         assert!((s.force(0.3, 1e-3) / f - 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn dual_jacobian_matches_central_differences() {
+        // Smooth pieces (no point within a step of a kink): the differences' truncation and
+        // rounding set the bound, 1e-6 of the row's largest entry.
+        const TOL: f64 = 1e-6;
+        // At Δp = 0 the orifice law has a Δp·|Δp| term, whose central difference is off by
+        // O(step) (≈ 5e-5 here with a 1 Pa step): the bound there is the differences'.
+        const TOL_ZERO_DROP: f64 = 1e-4;
+        let ports = |p_a, p_b| Ports {
+            p_s: 21e6,
+            p_t: 1e5,
+            p_a,
+            p_b,
+        };
+        let mut v = SolenoidValve::default();
+        let scale = v.scale();
+        let check = |v: &SolenoidValve, label, u, p, x, tol| {
+            check_jacobian::<_, 4, 9>(v, label, u, p, x, scale, tol);
+        };
+        let x = [0.7, 0.3, 0.4e-3, 0.05];
+        check(&v, "free mid-stroke", 0.3, ports(9e6, 7e6), x, TOL);
+        // 2 µm open with a 3 µm clearance: the edges' laminar region.
+        let x = [0.51, 0.49, 2e-6, -0.01];
+        check(&v, "at an edge", 0.02, ports(9e6, 7e6), x, TOL);
+        // Overrunning load: P→A and B→T, both open, flow backwards.
+        let x = [0.2, 0.8, 0.3e-3, -0.1];
+        check(&v, "reversed", -0.5, ports(22e6, 0.5e5), x, TOL);
+        // P→A open at zero drop, where its flow reverses: the flow forces' √|Δp| cusp (slope
+        // taken as 0, as the symmetric difference sees it) must not make the Jacobian NaN.
+        check(&v, "zero drop", -0.5, ports(21e6, 0.5e5), x, TOL_ZERO_DROP);
+        v.mode = SpoolMode::AtMin;
+        v.drive = Drive::SingleActive;
+        let x = [0.0, 0.4, -1e-3, 0.0];
+        check(&v, "on the stop", -0.8, ports(9e6, 7e6), x, TOL);
     }
 }
