@@ -7,6 +7,8 @@
 //! as p → 0 it tends to p, so a chamber being emptied approaches 0 Pa (absolute) without ever
 //! reaching it: the void fills with air.
 
+use crate::ad::Real;
+
 /// Reference pressure p0 of the air fraction: atmosphere [Pa].
 pub const P_AIR_REF_PA: f64 = 1e5;
 
@@ -20,17 +22,17 @@ pub struct Fluid {
 
 impl Fluid {
     /// Effective bulk modulus β_e(p) [Pa] of the liquid–air mixture at absolute pressure p.
-    pub fn effective_bulk_modulus(&self, p_pa: f64) -> f64 {
+    pub fn effective_bulk_modulus<T: Real>(&self, p_pa: T) -> T {
         // Guards trial states of the integrator; accepted states always have p > 0.
-        let p = p_pa.max(1e-6);
-        let liquid = (1.0 - self.air_fraction) * (-(p - P_AIR_REF_PA) / self.beta).exp();
-        let air = self.air_fraction * P_AIR_REF_PA / p;
+        let p = p_pa.max(T::cst(1e-6));
+        let liquid = (-(p - P_AIR_REF_PA) / self.beta).exp() * (1.0 - self.air_fraction);
+        let air = T::cst(self.air_fraction * P_AIR_REF_PA) / p;
         (liquid + air) / (liquid / self.beta + air / p)
     }
 
     /// dp/dt [Pa/s] of a chamber of volume `v_m3` receiving the net flow `q_net` [m³/s]
     /// (valve inflow minus the volume swept by the piston minus leakage out, eq. 2.1b,c).
-    pub fn pressure_rate(&self, p_pa: f64, v_m3: f64, q_net_m3s: f64) -> f64 {
+    pub fn pressure_rate<T: Real>(&self, p_pa: T, v_m3: f64, q_net_m3s: T) -> T {
         self.effective_bulk_modulus(p_pa) * q_net_m3s / v_m3
     }
 
