@@ -9,6 +9,7 @@
 
 pub mod valve;
 
+use crate::ad::Real;
 use crate::components::chamber::Fluid;
 use std::f64::consts::PI;
 
@@ -43,28 +44,28 @@ impl Default for Pwm {
 impl Pwm {
     /// Output duty cycle (5): the shut-off delay lengthens every pulse by t_d; none without a
     /// pulse, at most the whole period.
-    pub fn duty_out(&self, d_c: f64) -> f64 {
+    pub fn duty_out<T: Real>(&self, d_c: T) -> T {
         if d_c <= 0.0 {
-            0.0
+            T::cst(0.0)
         } else {
-            (d_c + self.t_d * self.f_p).min(1.0)
+            (d_c + self.t_d * self.f_p).min(T::cst(1.0))
         }
     }
     /// Voltage on the solenoid [V] (7, 8) with the current `i` [A]; `on` = the PWM is high.
-    pub fn voltage(&self, on: bool, i: f64) -> f64 {
+    pub fn voltage<T: Real>(&self, on: bool, i: T) -> T {
         if on {
-            self.u_s - i * self.r_on
+            T::cst(self.u_s) - i * self.r_on
         } else if i > 0.0 {
-            -self.u_s - i * self.r_off
+            T::cst(-self.u_s) - i * self.r_off
         } else {
-            0.0
+            T::cst(0.0)
         }
     }
 }
 
 /// Coefficients, lowest power first, of p(x) = c0 + c1 x + c2 x² + … (Horner).
-fn poly(c: &[f64], x: f64) -> f64 {
-    c.iter().rev().fold(0.0, |acc, &k| acc * x + k)
+fn poly<T: Real>(c: &[f64], x: T) -> T {
+    c.iter().rev().fold(T::cst(0.0), |acc, &k| acc * x + k)
 }
 
 /// The solenoid's fitted model (9)–(24): coil resistance, i_L(λ, x_p) = f3 λ³ + f1 λ, the
@@ -107,12 +108,12 @@ impl Default for SolenoidFit {
 
 impl SolenoidFit {
     /// Energy-restoring current i_L [A] at flux linkage λ [Wb] (15).
-    pub fn i_l(&self, lambda: f64, x_p: f64) -> f64 {
+    pub fn i_l<T: Real>(&self, lambda: T, x_p: T) -> T {
         poly(&self.f3, x_p) * lambda.powi(3) + poly(&self.f1, x_p) * lambda
     }
     /// ∂i_L/∂λ [A/Wb], the inverse incremental inductance.
-    fn di_l(&self, lambda: f64, x_p: f64) -> f64 {
-        3.0 * poly(&self.f3, x_p) * lambda * lambda + poly(&self.f1, x_p)
+    fn di_l<T: Real>(&self, lambda: T, x_p: T) -> T {
+        poly(&self.f3, x_p) * 3.0 * lambda * lambda + poly(&self.f1, x_p)
     }
     /// Flux linkage [Wb] carrying the restoring current `i` [A]: the root of (15), monotone
     /// for f1, f3 > 0 (C36), by Newton from the linear guess.
@@ -128,7 +129,7 @@ impl SolenoidFit {
         lambda
     }
     /// Solenoid force F_m [N] at flux linkage λ (21).
-    pub fn force(&self, lambda: f64, x_p: f64) -> f64 {
+    pub fn force<T: Real>(&self, lambda: T, x_p: T) -> T {
         let l2 = lambda * lambda;
         let [h1, h2, h3] = self.h.map(|c| poly(&c, x_p));
         ((h3 * l2 + h2) * l2 + h1) * l2
@@ -194,45 +195,52 @@ impl PwmSolenoid {
             averaged: false,
         }
     }
-    /// Mean solenoid voltage over a PWM period [V] at current `i` [A] while the current
-    /// conducts all period (its ripple small against its mean): D_out (U_s − R_on i) +
-    /// (1 − D_out)(−U_s − R_off i) from (7), (8). Below D_out ≈ 1/2 (+ the resistive drop) it
+    /// Mean solenoid voltage over a PWM period [V] at control duty `d_c` [1] and current `i`
+    /// [A] while the current conducts all period (its ripple small against its mean):
+    /// D_out (U_s − R_on i) + (1 − D_out)(−U_s − R_off i) from (7), (8). Below D_out ≈ 1/2 (+ the resistive drop) it
     /// drives the current to zero, where the diodes block: the switching drive then conducts
     /// only part of each period with a small, ripple-sized mean current that this mean
     /// neglects.
-    pub fn averaged_voltage(&self, i: f64) -> f64 {
-        let (p, d) = (&self.pwm, self.pwm.duty_out(self.d_c));
-        d * (p.u_s - i * p.r_on) + (1.0 - d) * (-p.u_s - i * p.r_off)
+    pub fn averaged_voltage<T: Real>(&self, d_c: T, i: T) -> T {
+        let (p, d) = (&self.pwm, self.pwm.duty_out(d_c));
+        d * (T::cst(p.u_s) - i * p.r_on) + (T::cst(1.0) - d) * (T::cst(-p.u_s) - i * p.r_off)
     }
     /// Coil current i = i_L + i_d [A].
-    pub fn current(&self, x: &[f64; 2]) -> f64 {
-        self.coil.i_l(x[0], self.x_p) + x[1]
+    pub fn current<T: Real>(&self, x: &[T; 2]) -> T {
+        self.coil.i_l(x[0], T::cst(self.x_p)) + x[1]
     }
     /// Voltage on the solenoid u_s [V] in the current phase (6–8).
-    pub fn voltage(&self, x: &[f64; 2]) -> f64 {
+    pub fn voltage<T: Real>(&self, x: &[T; 2]) -> T {
         match self.phase {
             DrivePhase::On => self.pwm.voltage(true, self.current(x)),
             DrivePhase::Off => self.pwm.voltage(false, self.current(x)),
-            DrivePhase::Blocked => 0.0,
+            DrivePhase::Blocked => T::cst(0.0),
         }
     }
-    /// dλ/dt and di_d/dt. Driven: u_L = u_s − R i (9, 10). Blocked (i ≡ 0, the eddy current
-    /// circulates through the restoring branch): d(i_L + i_d)/dt = 0 gives
-    /// λ̇ = i_d / (T_s ∂i_L/∂λ + K_s).
-    pub fn rhs(&self, x: &[f64; 2], dx: &mut [f64; 2]) {
+    /// dλ/dt and di_d/dt at the drive's own control duty `self.d_c` (see
+    /// [`Self::rhs_at_duty`]).
+    pub fn rhs<T: Real>(&self, x: &[T; 2], dx: &mut [T; 2]) {
+        self.rhs_at_duty(T::cst(self.d_c), x, dx);
+    }
+    /// dλ/dt and di_d/dt with the control duty `d_c` [1], which only the averaged drive
+    /// follows continuously (a valve's current PI makes it a function of the state); the
+    /// switching drive's voltage is set by its phase. Driven: u_L = u_s − R i (9, 10). Blocked
+    /// (i ≡ 0, the eddy current circulates through the restoring branch): d(i_L + i_d)/dt = 0
+    /// gives λ̇ = i_d / (T_s ∂i_L/∂λ + K_s).
+    pub fn rhs_at_duty<T: Real>(&self, d_c: T, x: &[T; 2], dx: &mut [T; 2]) {
         let (k_s, t_s) = (
             poly(&self.coil.k_s, self.x_p),
             poly(&self.coil.t_s, self.x_p),
         );
         let u_l = match self.phase {
-            DrivePhase::Blocked => x[1] / (t_s * self.coil.di_l(x[0], self.x_p) + k_s),
+            DrivePhase::Blocked => x[1] / (self.coil.di_l(x[0], T::cst(self.x_p)) * t_s + k_s),
             _ if self.averaged => {
                 let i = self.current(x);
-                self.averaged_voltage(i) - self.coil.r * i
+                self.averaged_voltage(d_c, i) - i * self.coil.r
             }
-            _ => self.voltage(x) - self.coil.r * self.current(x),
+            _ => self.voltage(x) - self.current(x) * self.coil.r,
         };
-        *dx = [u_l, (k_s * u_l - x[1]) / t_s];
+        *dx = [u_l, (u_l * k_s - x[1]) / t_s];
     }
     /// End of the high time of the period under way [s].
     fn t_off(&self) -> f64 {
@@ -265,7 +273,7 @@ impl PwmSolenoid {
             // Conducting until the current reaches zero; blocked until the mean voltage at
             // zero current turns positive.
             return match self.phase {
-                DrivePhase::Blocked => g(self.averaged_voltage(0.0)),
+                DrivePhase::Blocked => g(self.averaged_voltage(self.d_c, 0.0)),
                 _ => g(-self.current(x)),
             };
         }
@@ -282,11 +290,11 @@ impl PwmSolenoid {
     pub fn settle(&mut self, t: f64, x: &mut [f64; 2]) -> bool {
         let before = self.phase;
         if self.averaged {
-            if self.phase == DrivePhase::Blocked && self.averaged_voltage(0.0) > 0.0 {
+            if self.phase == DrivePhase::Blocked && self.averaged_voltage(self.d_c, 0.0) > 0.0 {
                 self.phase = DrivePhase::On;
             } else if self.phase != DrivePhase::Blocked
                 && self.current(x) <= 0.0
-                && self.averaged_voltage(0.0) <= 0.0
+                && self.averaged_voltage(self.d_c, 0.0) <= 0.0
             {
                 self.phase = DrivePhase::Blocked;
                 x[0] = self.coil.flux(-x[1], self.x_p);
@@ -315,18 +323,26 @@ impl PwmSolenoid {
     }
 }
 
-/// Opening area [m²] of `n_k` U-notches of radius `r_u` [m] opened by `y` [m] past their edge
+/// Opening area [m²] of `n_k` U-notches of radius `r_u` [m] opened by `y_m` [m] past their edge
 /// (29): a circular segment up to y = R_u, then the semicircle plus a rectangle 2R_u wide.
-pub fn u_notch_area(n_k: f64, r_u: f64, y: f64) -> f64 {
-    if y <= 0.0 {
-        0.0
+/// Its slope dA/dy is the width of the opening at y, n_k times the chord 2R_u √(s (2 − s))
+/// with s = y/R_u (continuous at y = R_u), given by hand as the segment's acos is not in
+/// [`Real`].
+pub fn u_notch_area<T: Real>(n_k: f64, r_u: f64, y_m: T) -> T {
+    let y = y_m.re();
+    let (area, width) = if y <= 0.0 {
+        (0.0, 0.0)
     } else if y <= r_u {
         let c = (1.0 - y / r_u).clamp(-1.0, 1.0);
         let s = y / r_u;
-        n_k * r_u * r_u * (c.acos() - c * (s * (2.0 - s)).max(0.0).sqrt())
+        let half_chord = (s * (2.0 - s)).max(0.0).sqrt(); // [R_u]
+        let area = n_k * r_u * r_u * (c.acos() - c * half_chord);
+        (area, n_k * 2.0 * r_u * half_chord)
     } else {
-        n_k * (PI * r_u * r_u / 2.0 + 2.0 * r_u * (y - r_u))
-    }
+        let area = n_k * (PI * r_u * r_u / 2.0 + 2.0 * r_u * (y - r_u));
+        (area, n_k * 2.0 * r_u)
+    };
+    y_m.chain(area, width)
 }
 
 /// The pilot's four control edges (30): notch counts, notch radius, the A/B–T underlap Δ1
@@ -362,22 +378,22 @@ impl Default for PilotPorts {
 
 /// Open areas [m²] of the pilot edges at one position.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PilotAreas {
-    pub pa: f64,
-    pub at: f64,
-    pub pb: f64,
-    pub bt: f64,
+pub struct PilotAreas<T = f64> {
+    pub pa: T,
+    pub at: T,
+    pub pb: T,
+    pub bt: T,
 }
 
 impl PilotPorts {
     /// Areas at pilot position `x_p` [m] (30): A–T and B–T open at the centre, P–A and P–B
     /// closed; +x_p closes A–T at Δ1 and opens P–A at Δ2.
-    pub fn areas(&self, x_p: f64) -> PilotAreas {
+    pub fn areas<T: Real>(&self, x_p: T) -> PilotAreas<T> {
         PilotAreas {
             pa: u_notch_area(self.n_pa, self.r_u, x_p - self.delta2),
-            at: u_notch_area(self.n_at, self.r_u, self.delta1 - x_p),
-            pb: u_notch_area(self.n_pb, self.r_u, -self.delta2 - x_p),
-            bt: u_notch_area(self.n_bt, self.r_u, self.delta1 + x_p),
+            at: u_notch_area(self.n_at, self.r_u, T::cst(self.delta1) - x_p),
+            pb: u_notch_area(self.n_pb, self.r_u, T::cst(-self.delta2) - x_p),
+            bt: u_notch_area(self.n_bt, self.r_u, x_p + self.delta1),
         }
     }
 }
@@ -395,15 +411,17 @@ pub struct PilotSpring {
 
 impl PilotSpring {
     /// Restoring force [N] along +x_p of the spring: 2k_p|x|·sgn x inside x0, (k_p|x| +
-    /// F_pk0)·sgn x beyond (2, read as pitfall 12 says).
-    pub fn force(&self, x_p: f64) -> f64 {
-        let a = x_p.abs();
-        let f = if a < self.x0 {
-            2.0 * self.k_p * a
+    /// F_pk0)·sgn x beyond (2, read as pitfall 12 says). Its slope, the rate 2k_p or k_p, is
+    /// given by hand: through |x| and copysign the chain rule would give −2k_p at x_p = −0.
+    pub fn force<T: Real>(&self, x_p: T) -> T {
+        let x = x_p.re();
+        let a = x.abs();
+        let (f, rate) = if a < self.x0 {
+            (2.0 * self.k_p * a, 2.0 * self.k_p)
         } else {
-            self.k_p * a + self.f_pk0
+            (self.k_p * a + self.f_pk0, self.k_p)
         };
-        f.copysign(x_p)
+        x_p.chain(f.copysign(x), rate)
     }
 }
 
@@ -444,26 +462,26 @@ impl ControlChambers {
     /// dP_a/dt, dP_b/dt [Pa/s] for pilot inflows q_a, q_b [m³/s], main-spool velocity v_m
     /// [m/s] and leakage to the drain at `p_drain` [Pa]: q_a = A_v ẋ_m + C_ep (P_a − p_d) +
     /// (V_a/β) Ṗ_a, q_b = −A_v ẋ_m + C_ep (P_b − p_d) + (V_b/β) Ṗ_b.
-    pub fn pressure_rates(
+    pub fn pressure_rates<T: Real>(
         &self,
-        q_a: f64,
-        q_b: f64,
-        p_a: f64,
-        p_b: f64,
-        v_m: f64,
-        p_drain: f64,
-    ) -> (f64, f64) {
+        q_a: T,
+        q_b: T,
+        p_a: T,
+        p_b: T,
+        v_m: T,
+        p_drain: T,
+    ) -> (T, T) {
         let f = &self.fluid;
         (
             f.pressure_rate(
                 p_a,
                 self.v_a,
-                q_a - self.a_v * v_m - self.c_ep * (p_a - p_drain),
+                q_a - v_m * self.a_v - (p_a - p_drain) * self.c_ep,
             ),
             f.pressure_rate(
                 p_b,
                 self.v_b,
-                q_b + self.a_v * v_m - self.c_ep * (p_b - p_drain),
+                q_b + v_m * self.a_v - (p_b - p_drain) * self.c_ep,
             ),
         )
     }

@@ -21,11 +21,14 @@
 //! x_m, v_m (main spool), ∫e_x (position PID), ∫e_ia, ∫e_ib (current PIs).
 
 use super::{ControlChambers, PilotPorts, PilotSpring, PwmSolenoid};
+use crate::ad::Real;
 use crate::components::orifice::Orifice;
 use crate::components::spool_dynamics::SpoolMode;
 use crate::components::spool_valve::{PortFlows, SpoolValve};
 use crate::components::valves::solenoid_valve::{steady_flow_force, FlowForce};
-use crate::components::valves::{main_stage_flows, stop_events, stop_settle, Ports, ValveModel};
+use crate::components::valves::{
+    main_stage_flows, stop_events, stop_settle, Ports, ValveDynamics, ValveModel,
+};
 
 pub const LAMBDA_A: usize = 0;
 pub const ID_A: usize = 1;
@@ -123,7 +126,7 @@ impl PilotOperatedValve {
         self.drive_b.start_at(t0)
     }
     /// Main-spool reference [m] for the command u.
-    pub fn reference(&self, u: f64) -> f64 {
+    pub fn reference<T: Real>(&self, u: T) -> T {
         u.clamp(-1.0, 1.0) * self.main.x_max
     }
 
@@ -146,7 +149,7 @@ impl PilotOperatedValve {
     /// P–A or A–T, and the main spool hunts in a slow limit cycle (6 % of its stroke, the pilot
     /// between 41 and 60 % of its). With it the integral only trims the remainder, slowly, and
     /// the hold settles with the pilot at the P–A edge Δ2, admitting chamber A's leakage.
-    pub fn current_demand(&self, u: f64, x: &[f64; 13]) -> (f64, f64, f64) {
+    pub fn current_demand<T: Real>(&self, u: T, x: &[T; 13]) -> (T, T, T) {
         let c = &self.control;
         let x_ref = self.reference(u);
         let e = x_ref - x[X_M];
@@ -157,51 +160,69 @@ impl PilotOperatedValve {
         } else {
             0.0
         };
-        let raw = side * self.holding_current() + c.kp * e + c.ki * x[E_X] - c.kd * x[V_M];
+        let raw = T::cst(side * self.holding_current()) + e * c.kp + x[E_X] * c.ki - x[V_M] * c.kd;
         let i = raw.clamp(-c.i_max, c.i_max);
-        let rate = if raw != i && raw * e > 0.0 { 0.0 } else { e };
-        (i.max(0.0), (-i).max(0.0), rate)
+        let rate = if raw != i && raw * e > 0.0 {
+            T::cst(0.0)
+        } else {
+            e
+        };
+        let zero = T::cst(0.0);
+        (i.max(zero), (-i).max(zero), rate)
     }
 
     /// Duty of a solenoid's PI for demand `i_dem` and current `i` with integrator `z`, and the
     /// integrator rate (held while the duty saturates).
-    fn duty(&self, i_dem: f64, i: f64, z: f64) -> (f64, f64) {
+    fn duty<T: Real>(&self, i_dem: T, i: T, z: T) -> (T, T) {
         let c = &self.control;
         let e = i_dem - i;
-        let raw = c.kp_i * e + c.ki_i * z;
+        let raw = e * c.kp_i + z * c.ki_i;
         let d = raw.clamp(0.0, 1.0);
-        (d, if raw != d && raw * e > 0.0 { 0.0 } else { e })
+        let rate = if raw != d && raw * e > 0.0 {
+            T::cst(0.0)
+        } else {
+            e
+        };
+        (d, rate)
     }
 
-    /// The drives as they act at state `x`: switching, with the duties sampled at the last
-    /// period start; averaged, with the duties the current PIs give now.
-    fn acting_drives(&self, u: f64, x: &[f64; 13]) -> (PwmSolenoid, PwmSolenoid) {
-        let (mut a, mut b) = (self.drive_a, self.drive_b);
-        if a.averaged {
+    /// The control duties [1] of drives a and b as they act at state `x`: switching, those
+    /// sampled at the last period start; averaged, those the current PIs give now.
+    fn acting_duties<T: Real>(&self, u: T, x: &[T; 13]) -> (T, T) {
+        if self.drive_a.averaged {
             let (i_a, i_b) = self.currents(x);
             let (dem_a, dem_b, _) = self.current_demand(u, x);
-            a.d_c = self.duty(dem_a, i_a, x[E_IA]).0;
-            b.d_c = self.duty(dem_b, i_b, x[E_IB]).0;
+            (
+                self.duty(dem_a, i_a, x[E_IA]).0,
+                self.duty(dem_b, i_b, x[E_IB]).0,
+            )
+        } else {
+            (T::cst(self.drive_a.d_c), T::cst(self.drive_b.d_c))
         }
+    }
+    /// The drives as they act at state `x` (their duties from [`Self::acting_duties`]).
+    fn acting_drives(&self, u: f64, x: &[f64; 13]) -> (PwmSolenoid, PwmSolenoid) {
+        let (mut a, mut b) = (self.drive_a, self.drive_b);
+        (a.d_c, b.d_c) = self.acting_duties(u, x);
         (a, b)
     }
-    fn drives(&self, x: &[f64; 13]) -> ([f64; 2], [f64; 2]) {
+    fn drives<T: Real>(&self, x: &[T; 13]) -> ([T; 2], [T; 2]) {
         ([x[LAMBDA_A], x[ID_A]], [x[LAMBDA_B], x[ID_B]])
     }
 
     /// Solenoid currents [A].
-    pub fn currents(&self, x: &[f64; 13]) -> (f64, f64) {
+    pub fn currents<T: Real>(&self, x: &[T; 13]) -> (T, T) {
         let (a, b) = self.drives(x);
         (self.drive_a.current(&a), self.drive_b.current(&b))
     }
 
     /// Pilot flows into chambers A and B [m³/s] at pilot position x_p, draining to `p_t` [Pa]
     /// (25, 28, 30).
-    pub fn pilot_flows(&self, x_p: f64, p_a: f64, p_b: f64, p_t: f64) -> (f64, f64) {
+    pub fn pilot_flows<T: Real>(&self, x_p: T, p_a: T, p_b: T, p_t: T) -> (T, T) {
         let pl = &self.pilot;
         let a = pl.ports.areas(x_p);
-        let q = |area: f64, dp: f64| pl.orifice.flow(area, pl.d_h, dp);
-        let p_s = pl.p_supply;
+        let q = |area: T, dp: T| pl.orifice.flow(area, T::cst(pl.d_h), dp);
+        let p_s = T::cst(pl.p_supply);
         (
             q(a.pa, p_s - p_a) - q(a.at, p_a - p_t),
             q(a.pb, p_s - p_b) - q(a.bt, p_b - p_t),
@@ -210,32 +231,33 @@ impl PilotOperatedValve {
 
     /// Pilot steady flow force [N] along +x_p (31): 2 C_q cos θ_k A_k |ΔP_k| per edge, closing
     /// it (P–A and B–T open towards +x_p, A–T and P–B towards −x_p).
-    pub fn pilot_flow_force(&self, x_p: f64, p_a: f64, p_b: f64, p_t: f64) -> f64 {
+    pub fn pilot_flow_force<T: Real>(&self, x_p: T, p_a: T, p_b: T, p_t: T) -> T {
         let pl = &self.pilot;
         let a = pl.ports.areas(x_p);
-        let p_s = pl.p_supply;
+        let p_s = T::cst(pl.p_supply);
         let k = 2.0 * pl.orifice.cd * pl.jet_angle.cos();
-        k * (-a.pa * (p_s - p_a).abs() + a.at * (p_a - p_t).abs() + a.pb * (p_s - p_b).abs()
+        (-a.pa * (p_s - p_a).abs() + a.at * (p_a - p_t).abs() + a.pb * (p_s - p_b).abs()
             - a.bt * (p_b - p_t).abs())
+            * k
     }
 
     /// Net force on the pilot [N] (1).
-    fn pilot_force(&self, x: &[f64; 13], x_p: f64, v_p: f64, p_t: f64) -> f64 {
+    fn pilot_force<T: Real>(&self, x: &[T; 13], x_p: T, v_p: T, p_t: T) -> T {
         let (a, b) = self.drives(x);
         let pl = &self.pilot;
         let f_m = self.drive_a.coil.force(a[0], x_p) - self.drive_b.coil.force(b[0], -x_p);
         f_m - pl.spring.force(x_p)
-            - pl.b * v_p
-            - pl.f_coulomb * (v_p / self.v_friction).tanh()
+            - v_p * pl.b
+            - (v_p / self.v_friction).tanh() * pl.f_coulomb
             - self.pilot_flow_force(x_p, x[P_A], x[P_B], p_t)
     }
 
     /// Net force on the main spool [N] (3), (4), (32).
-    fn main_force(&self, x: &[f64; 13], x_m: f64, v_m: f64, p: &Ports) -> f64 {
+    fn main_force<T: Real>(&self, x: &[T; 13], x_m: T, v_m: T, p: &Ports<T>) -> T {
         let m = &self.main;
         let f_hy = (x[P_A] - x[P_B]) * self.chambers.a_v;
-        let spring = m.k * x_m + m.f_preload * (x_m / self.x_preload).tanh();
-        f_hy - spring - m.b * v_m - m.f_friction * (v_m / self.v_friction).tanh()
+        let spring = x_m * m.k + (x_m / self.x_preload).tanh() * m.f_preload;
+        f_hy - spring - v_m * m.b - (v_m / self.v_friction).tanh() * m.f_friction
             + steady_flow_force(&m.stage, &m.flow_force, x_m, p)
     }
 }
@@ -321,6 +343,45 @@ impl Default for PilotOperatedValve {
     }
 }
 
+impl ValveDynamics<13> for PilotOperatedValve {
+    fn rhs_t<T: Real>(&self, u: T, p: &Ports<T>, x: &[T; 13], dx: &mut [T; 13]) {
+        let (a, b) = self.drives(x);
+        let zero = T::cst(0.0);
+        let (mut da, mut db) = ([zero; 2], [zero; 2]);
+        let (d_a, d_b) = self.acting_duties(u, x);
+        self.drive_a.rhs_at_duty(d_a, &a, &mut da);
+        self.drive_b.rhs_at_duty(d_b, &b, &mut db);
+        [dx[LAMBDA_A], dx[ID_A]] = da;
+        [dx[LAMBDA_B], dx[ID_B]] = db;
+        (dx[X_P], dx[V_P]) = match self.mode.0 {
+            SpoolMode::Free => (
+                x[V_P],
+                self.pilot_force(x, x[X_P], x[V_P], p.p_t) / self.pilot.mass,
+            ),
+            _ => (zero, zero),
+        };
+        let (q_a, q_b) = self.pilot_flows(x[X_P], x[P_A], x[P_B], p.p_t);
+        (dx[P_A], dx[P_B]) = self
+            .chambers
+            .pressure_rates(q_a, q_b, x[P_A], x[P_B], x[V_M], p.p_t);
+        (dx[X_M], dx[V_M]) = match self.mode.1 {
+            SpoolMode::Free => (
+                x[V_M],
+                self.main_force(x, x[X_M], x[V_M], p) / self.main.mass,
+            ),
+            _ => (zero, zero),
+        };
+        let (i_a, i_b) = self.currents(x);
+        let (dem_a, dem_b, e_rate) = self.current_demand(u, x);
+        dx[E_X] = e_rate;
+        dx[E_IA] = self.duty(dem_a, i_a, x[E_IA]).1;
+        dx[E_IB] = self.duty(dem_b, i_b, x[E_IB]).1;
+    }
+    fn flows_t<T: Real>(&self, x: &[T; 13], p: &Ports<T>) -> PortFlows<T> {
+        main_stage_flows(&self.main.stage, x[X_M], p)
+    }
+}
+
 impl ValveModel<13> for PilotOperatedValve {
     type Mode = (SpoolMode, SpoolMode);
     fn mode(&self) -> Self::Mode {
@@ -338,39 +399,10 @@ impl ValveModel<13> for PilotOperatedValve {
         ]
     }
     fn rhs(&self, u: f64, p: &Ports, x: &[f64; 13], dx: &mut [f64; 13]) {
-        let (a, b) = self.drives(x);
-        let (mut da, mut db) = ([0.0; 2], [0.0; 2]);
-        let (drive_a, drive_b) = self.acting_drives(u, x);
-        drive_a.rhs(&a, &mut da);
-        drive_b.rhs(&b, &mut db);
-        [dx[LAMBDA_A], dx[ID_A]] = da;
-        [dx[LAMBDA_B], dx[ID_B]] = db;
-        (dx[X_P], dx[V_P]) = match self.mode.0 {
-            SpoolMode::Free => (
-                x[V_P],
-                self.pilot_force(x, x[X_P], x[V_P], p.p_t) / self.pilot.mass,
-            ),
-            _ => (0.0, 0.0),
-        };
-        let (q_a, q_b) = self.pilot_flows(x[X_P], x[P_A], x[P_B], p.p_t);
-        (dx[P_A], dx[P_B]) = self
-            .chambers
-            .pressure_rates(q_a, q_b, x[P_A], x[P_B], x[V_M], p.p_t);
-        (dx[X_M], dx[V_M]) = match self.mode.1 {
-            SpoolMode::Free => (
-                x[V_M],
-                self.main_force(x, x[X_M], x[V_M], p) / self.main.mass,
-            ),
-            _ => (0.0, 0.0),
-        };
-        let (i_a, i_b) = self.currents(x);
-        let (dem_a, dem_b, e_rate) = self.current_demand(u, x);
-        dx[E_X] = e_rate;
-        dx[E_IA] = self.duty(dem_a, i_a, x[E_IA]).1;
-        dx[E_IB] = self.duty(dem_b, i_b, x[E_IB]).1;
+        self.rhs_t(u, p, x, dx);
     }
     fn flows(&self, x: &[f64; 13], p: &Ports) -> PortFlows {
-        main_stage_flows(&self.main.stage, x[X_M], p)
+        self.flows_t(x, p)
     }
     fn events(&self, t: f64, u: f64, p: &Ports, x: &[f64; 13], g: &mut dyn FnMut(f64)) {
         let (a, b) = self.drives(x);
