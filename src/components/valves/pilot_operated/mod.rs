@@ -197,10 +197,10 @@ impl PwmSolenoid {
     }
     /// Mean solenoid voltage over a PWM period [V] at control duty `d_c` [1] and current `i`
     /// [A] while the current conducts all period (its ripple small against its mean):
-    /// D_out (U_s − R_on i) + (1 − D_out)(−U_s − R_off i) from (7), (8). Below D_out ≈ 1/2 (+ the resistive drop) it
-    /// drives the current to zero, where the diodes block: the switching drive then conducts
-    /// only part of each period with a small, ripple-sized mean current that this mean
-    /// neglects.
+    /// D_out (U_s − R_on i) + (1 − D_out)(−U_s − R_off i) from (7), (8). Below D_out ≈ 1/2
+    /// (+ the resistive drop) it drives the current to zero, where the diodes block: the
+    /// switching drive then conducts only part of each period with a small, ripple-sized mean
+    /// current that this mean neglects.
     pub fn averaged_voltage<T: Real>(&self, d_c: T, i: T) -> T {
         let (p, d) = (&self.pwm, self.pwm.duty_out(d_c));
         d * (T::cst(p.u_s) - i * p.r_on) + (T::cst(1.0) - d) * (T::cst(-p.u_s) - i * p.r_off)

@@ -460,3 +460,219 @@ impl ValveModel<13> for PilotOperatedValve {
         x.iter().all(|v| v.is_finite()) && x[P_A] > 0.0 && x[P_B] > 0.0
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ad::Dual;
+    use crate::components::valves::pilot_operated::DrivePhase;
+
+    /// Inputs differentiated: the 13 states, then u and the port pressures p_s, p_t, p_a, p_b.
+    const N_IN: usize = 18;
+    /// Outputs compared: dx/dt of the 13 states, then q_a, q_b, q_p.
+    const N_OUT: usize = 16;
+
+    /// (u [1], ports [Pa], state) of an input vector laid out as [`N_IN`] says.
+    fn unpack<T: Real>(inp: &[T; N_IN]) -> (T, Ports<T>, [T; 13]) {
+        let p = Ports {
+            p_s: inp[14],
+            p_t: inp[15],
+            p_a: inp[16],
+            p_b: inp[17],
+        };
+        (inp[13], p, std::array::from_fn(|k| inp[k]))
+    }
+
+    /// dx/dt then the port flows, laid out as [`N_OUT`] says.
+    fn pack<T: Real>(dx: [T; 13], q: PortFlows<T>) -> [T; N_OUT] {
+        let flows = [q.q_a, q.q_b, q.q_p];
+        std::array::from_fn(|k| if k < 13 { dx[k] } else { flows[k - 13] })
+    }
+
+    /// The outputs on f64, through the member's `ValveModel` methods.
+    fn eval_f64(v: &PilotOperatedValve, inp: &[f64; N_IN]) -> [f64; N_OUT] {
+        let (u, p, x) = unpack(inp);
+        let mut dx = [0.0; 13];
+        v.rhs(u, &p, &x, &mut dx);
+        pack(dx, v.flows(&x, &p))
+    }
+
+    /// The outputs on duals seeded on every input.
+    fn eval_dual(v: &PilotOperatedValve, inp: &[f64; N_IN]) -> [Dual<N_IN>; N_OUT] {
+        let (u, p, x) = unpack(&std::array::from_fn(|k| Dual::seed(inp[k], k)));
+        let mut dx = [Dual::cst(0.0); 13];
+        v.rhs_t(u, &p, &x, &mut dx);
+        pack(dx, v.flows_t(&x, &p))
+    }
+
+    /// Sets the integrators so that the position PID asks for `i_raw` [A] and the current PIs
+    /// of a and b for the duties `d` [1], inside their limits: the loops are smooth there.
+    fn set_loops(v: &PilotOperatedValve, u: f64, x: &mut [f64; 13], i_raw: f64, d: [f64; 2]) {
+        let c = &v.control;
+        let x_ref = v.reference(u);
+        let feedforward = x_ref.signum() * v.holding_current();
+        x[E_X] = (i_raw - feedforward - c.kp * (x_ref - x[X_M]) + c.kd * x[V_M]) / c.ki;
+        let (i_a, i_b) = v.currents(x);
+        let (dem_a, dem_b, _) = v.current_demand(u, x);
+        x[E_IA] = (d[0] - c.kp_i * (dem_a - i_a)) / c.ki_i;
+        x[E_IB] = (d[1] - c.kp_i * (dem_b - i_b)) / c.ki_i;
+    }
+
+    /// An operating point: the valve in its modes and drive phases, u [1], ports, state.
+    struct Point {
+        name: &'static str,
+        valve: PilotOperatedValve,
+        u: f64,
+        ports: Ports,
+        x: [f64; 13],
+    }
+
+    /// Points away from every switching surface by far more than the difference steps, so the
+    /// central differences stay on one smooth piece.
+    fn points() -> Vec<Point> {
+        let base = PilotOperatedValve::default();
+        let ports = Ports {
+            p_s: 21e6,
+            p_t: 1e5,
+            p_a: 8e6,
+            p_b: 6e6,
+        };
+        let (delta1, delta2) = (base.pilot.ports.delta1, base.pilot.ports.delta2);
+        let mut out = Vec::new();
+
+        // Switching drives, a in its on phase, b off with the current still flowing; the pilot
+        // 20 µm past the P–A edge (in the notch's circular segment); the main spool moving with
+        // P–A and B–T open.
+        let mut v = base;
+        (v.drive_a.phase, v.drive_a.d_c) = (DrivePhase::On, 0.6);
+        (v.drive_b.phase, v.drive_b.d_c) = (DrivePhase::Off, 0.0);
+        let mut x = [0.0; 13];
+        [x[LAMBDA_A], x[ID_A], x[LAMBDA_B], x[ID_B]] = [0.2, 0.01, 0.05, 0.005];
+        [x[X_P], x[V_P], x[P_A], x[P_B]] = [delta2 + 20e-6, 0.02, 18e5, 12e5];
+        [x[X_M], x[V_M]] = [1.2e-3, 0.05];
+        set_loops(&v, 0.5, &mut x, 1.5, [0.4, 0.2]);
+        out.push(Point {
+            name: "switching on/off, pilot at the P-A edge, main moving",
+            valve: v,
+            u: 0.5,
+            ports,
+            x,
+        });
+
+        // Switching drives, a blocked (diodes, eddy current circulating) and b on; the pilot
+        // held at its +stop; the main spool inside its overlap moving back.
+        let mut v = base;
+        v.mode.0 = SpoolMode::AtMax;
+        (v.drive_a.phase, v.drive_a.d_c) = (DrivePhase::Blocked, 0.0);
+        (v.drive_b.phase, v.drive_b.d_c) = (DrivePhase::On, 0.4);
+        let mut x = [0.0; 13];
+        let lambda_a = v.drive_a.coil.flux(0.02, 0.0);
+        [x[LAMBDA_A], x[ID_A], x[LAMBDA_B], x[ID_B]] = [lambda_a, -0.02, 0.15, -0.005];
+        [x[X_P], x[V_P], x[P_A], x[P_B]] = [v.pilot.x_max, 0.0, 25e5, 3e5];
+        [x[X_M], x[V_M]] = [2e-4, -0.03];
+        set_loops(&v, -0.3, &mut x, -1.0, [0.3, 0.6]);
+        out.push(Point {
+            name: "switching blocked/on, pilot at its stop, main in the overlap",
+            valve: v,
+            u: -0.3,
+            ports,
+            x,
+        });
+
+        // Averaged drives, both conducting, their duties following the PIs; the pilot beyond
+        // the spring's x0 towards −x, P–B open in its notch segment; the main spool on its
+        // −stop.
+        let mut v = base;
+        (v.drive_a.averaged, v.drive_b.averaged) = (true, true);
+        v.mode.1 = SpoolMode::AtMin;
+        let mut x = [0.0; 13];
+        [x[LAMBDA_A], x[ID_A], x[LAMBDA_B], x[ID_B]] = [0.08, 0.002, 0.25, -0.01];
+        [x[X_P], x[V_P], x[P_A], x[P_B]] = [-1.5e-3, -0.01, 5e5, 22e5];
+        [x[X_M], x[V_M]] = [-v.main.x_max, 0.0];
+        set_loops(&v, -0.8, &mut x, -1.8, [0.3, 0.7]);
+        out.push(Point {
+            name: "averaged, pilot past x0 at -x, main at its -stop",
+            valve: v,
+            u: -0.8,
+            ports,
+            x,
+        });
+
+        // Averaged drives, a conducting and b blocked; the pilot in its dead zone 10 µm before
+        // closing A–T; the main spool moving in +x at small P–A opening.
+        let mut v = base;
+        (v.drive_a.averaged, v.drive_b.averaged) = (true, true);
+        v.drive_b.phase = DrivePhase::Blocked;
+        let mut x = [0.0; 13];
+        let lambda_b = v.drive_b.coil.flux(0.01, 0.0);
+        [x[LAMBDA_A], x[ID_A], x[LAMBDA_B], x[ID_B]] = [0.22, -0.004, lambda_b, -0.01];
+        [x[X_P], x[V_P], x[P_A], x[P_B]] = [delta1 - 10e-6, 0.004, 9e5, 14e5];
+        [x[X_M], x[V_M]] = [0.8e-3, 0.01];
+        set_loops(&v, 0.9, &mut x, 1.9, [0.8, 0.1]);
+        out.push(Point {
+            name: "averaged on/blocked, pilot at the A-T edge, main just open",
+            valve: v,
+            u: 0.9,
+            ports,
+            x,
+        });
+        out
+    }
+
+    /// Dual partials against central differences of the f64 member. Columns are scaled by each
+    /// input's magnitude (the valve's `scale()`; 1 for u, 10⁵ Pa for the ports), the step is
+    /// 10⁻⁶ of it, and each entry's error is relative to the largest scaled entry of its row.
+    /// Tolerance 10⁻⁶: every point is smooth over the steps (measured: at most 2·10⁻⁸).
+    #[test]
+    fn dual_jacobian_matches_central_differences_and_values_match_f64() {
+        const STEP: f64 = 1e-6;
+        const TOL: f64 = 1e-6;
+        for pt in points() {
+            let v = &pt.valve;
+            let p = pt.ports;
+            let mut inp = [0.0; N_IN];
+            inp[..13].copy_from_slice(&pt.x);
+            inp[13..].copy_from_slice(&[pt.u, p.p_s, p.p_t, p.p_a, p.p_b]);
+            let mut scale = [1e5; N_IN];
+            scale[..13].copy_from_slice(&v.scale());
+            scale[13] = 1.0;
+
+            let f = eval_f64(v, &inp);
+            let d = eval_dual(v, &inp);
+            for (k, (dk, fk)) in d.iter().zip(f).enumerate() {
+                assert_eq!(dk.re, fk, "{}: output {k}'s value", pt.name);
+            }
+            let mut fd = [[0.0; N_IN]; N_OUT];
+            for j in 0..N_IN {
+                let (mut up, mut down) = (inp, inp);
+                up[j] += STEP * scale[j];
+                down[j] -= STEP * scale[j];
+                let (f_up, f_down) = (eval_f64(v, &up), eval_f64(v, &down));
+                for i in 0..N_OUT {
+                    fd[i][j] = (f_up[i] - f_down[i]) / (2.0 * STEP);
+                }
+            }
+            let mut worst = 0.0f64;
+            for i in 0..N_OUT {
+                let ad: [f64; N_IN] = std::array::from_fn(|j| d[i].eps[j] * scale[j]);
+                let row_max = ad.iter().fold(0.0f64, |m, a| m.max(a.abs()));
+                if row_max == 0.0 {
+                    assert!(fd[i].iter().all(|&e| e == 0.0), "{}: row {i}", pt.name);
+                    continue;
+                }
+                for j in 0..N_IN {
+                    let err = (ad[j] - fd[i][j]).abs() / row_max;
+                    worst = worst.max(err);
+                    assert!(
+                        err < TOL,
+                        "{}: d out {i} / d in {j}: dual {} vs differences {} (row max {row_max})",
+                        pt.name,
+                        ad[j],
+                        fd[i][j]
+                    );
+                }
+            }
+            eprintln!("{}: largest relative error {worst:.1e}", pt.name);
+        }
+    }
+}
