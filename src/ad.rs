@@ -47,6 +47,15 @@ pub trait Real:
     /// f(a, b, …) with value `value` and partial derivatives ∂f/∂a, ∂f/∂b, … given beside
     /// each argument.
     fn lin<const J: usize>(value: f64, parts: [(Self, f64); J]) -> Self;
+    /// [`Real::chain`] with the slope computed only when a derivative is carried (the f64
+    /// simulation skips it).
+    fn chain_with(self, value: f64, slope: impl FnOnce() -> f64) -> Self;
+    /// [`Real::lin`] with the partials computed only when derivatives are carried.
+    fn lin_with<const J: usize>(
+        value: f64,
+        args: [Self; J],
+        parts: impl FnOnce() -> [f64; J],
+    ) -> Self;
 
     fn exp(self) -> Self {
         let e = self.re().exp();
@@ -157,6 +166,12 @@ impl Real for f64 {
         value
     }
     fn lin<const J: usize>(value: f64, _: [(Self, f64); J]) -> Self {
+        value
+    }
+    fn chain_with(self, value: f64, _: impl FnOnce() -> f64) -> Self {
+        value
+    }
+    fn lin_with<const J: usize>(value: f64, _: [Self; J], _: impl FnOnce() -> [f64; J]) -> Self {
         value
     }
     // The f64 versions are the library's own, so the simulation is unchanged to the bit.
@@ -386,6 +401,23 @@ impl<const K: usize> Real for Dual<K> {
         }
         Dual { re: value, eps }
     }
+    fn chain_with(self, value: f64, slope: impl FnOnce() -> f64) -> Self {
+        self.chain(value, slope())
+    }
+    fn lin_with<const J: usize>(
+        value: f64,
+        args: [Self; J],
+        parts: impl FnOnce() -> [f64; J],
+    ) -> Self {
+        let d = parts();
+        let mut eps = [0.0; K];
+        for (arg, d) in args.iter().zip(d) {
+            for (e, a) in eps.iter_mut().zip(arg.eps) {
+                *e += d * a;
+            }
+        }
+        Dual { re: value, eps }
+    }
     fn is_finite(self) -> bool {
         self.re.is_finite() && self.eps.iter().all(|e| e.is_finite())
     }
@@ -426,6 +458,9 @@ mod tests {
         assert_eq!((g.re, g.eps), (6.0, [3.0, 2.0]));
         let h = (x * y).chain(36.0, 12.0); // (x y)² at (2, 3)
         assert_eq!(h.eps, [36.0, 24.0]);
+        assert_eq!((x * y).chain_with(36.0, || 12.0).eps, h.eps);
+        assert_eq!(Dual::lin_with(6.0, [x, y], || [3.0, 2.0]).eps, g.eps);
+        assert_eq!(f64::lin_with(6.0, [2.0, 3.0], || unreachable!()), 6.0);
         // Comparisons and max look at values only.
         assert!(x < y && x < 2.5 && x == 2.0);
         assert_eq!(x.max(y).eps, [0.0, 1.0]);

@@ -49,10 +49,45 @@ fn evaluate(me: &mut Instance<M>) -> Vec<f64> {
     dx
 }
 
-/// Column of the Jacobian for known `vr` by an independent central difference of relative
-/// step 2e-5 (the FMU's own step is 6e-6), through fmi2SetContinuousStates / fmi2SetReal.
-fn independent_column(me: &mut Instance<M>, known: u32, scale: f64) -> Vec<f64> {
-    let h = 2e-5 * scale;
+/// How the independent reference columns are formed.
+#[derive(Clone, Copy)]
+enum Reference {
+    /// Difference quotients of relative steps 2h and h, Richardson-extrapolated (central:
+    /// truncation O(h⁴) where the model is smooth; one-sided: O(h²)).
+    Richardson(f64),
+    /// Plain difference quotients of relative step h (O(h) where the model is only C¹).
+    Plain(f64),
+}
+
+/// Columns of the Jacobian for known `vr` by independent difference quotients through
+/// fmi2SetContinuousStates / fmi2SetReal: [central, forward, backward]. A state resting
+/// exactly on a kink (a coil that carries no current, a closed relief valve) has one-sided
+/// derivatives, and the FMU's follow the side the model's branches take.
+fn independent_columns(
+    me: &mut Instance<M>,
+    known: u32,
+    scale: f64,
+    r: Reference,
+) -> [Vec<f64>; 3] {
+    match r {
+        Reference::Plain(h) => quotients(me, known, h * scale),
+        Reference::Richardson(h) => {
+            let wide = quotients(me, known, 2.0 * h * scale);
+            let narrow = quotients(me, known, h * scale);
+            std::array::from_fn(|k| {
+                let w = if k == 0 { 4.0 } else { 2.0 };
+                narrow[k]
+                    .iter()
+                    .zip(&wide[k])
+                    .map(|(n, o)| (w * n - o) / (w - 1.0))
+                    .collect()
+            })
+        }
+    }
+}
+
+/// [central, forward, backward] difference quotients of step h.
+fn quotients(me: &mut Instance<M>, known: u32, h: f64) -> [Vec<f64>; 3] {
     let n = M::STATES.len();
     let mut x0 = vec![0.0; n];
     assert_eq!(me.get_continuous_states(&mut x0), Status::Ok);
@@ -81,17 +116,21 @@ fn independent_column(me: &mut Instance<M>, known: u32, scale: f64) -> Vec<f64> 
         }
         v
     };
-    let (plus, minus) = (at(me, h), at(me, -h));
-    plus.iter()
-        .zip(&minus)
-        .map(|(p, m)| (p - m) / (2.0 * h))
-        .collect()
+    let (plus, minus, here) = (at(me, h), at(me, -h), evaluate(me));
+    let q = |a: &[f64], b: &[f64], span: f64| -> Vec<f64> {
+        a.iter().zip(b).map(|(a, b)| (a - b) / span).collect()
+    };
+    [
+        q(&plus, &minus, 2.0 * h),
+        q(&plus, &here, h),
+        q(&here, &minus, h),
+    ]
 }
 
 /// Largest error of the FMU's directional derivatives over all knowns (active states and
 /// the inputs u, F_ext, p_S) and unknowns, each entry relative to the largest scaled
 /// sensitivity of its unknown: |ΔJ_ij| s_j / max_k |J_ik| s_k, s = the knowns' scales.
-fn directional_error(me: &mut Instance<M>) -> f64 {
+fn directional_error(me: &mut Instance<M>, reference: Reference) -> f64 {
     let n = M::STATES.len();
     let mut nominal = vec![0.0; n];
     assert_eq!(me.get_nominals(&mut nominal), Status::Ok);
@@ -118,12 +157,12 @@ fn directional_error(me: &mut Instance<M>) -> f64 {
             Status::Ok
         );
         fmu_cols.push(col);
-        fd_cols.push(independent_column(me, k, scale));
+        fd_cols.push(independent_columns(me, k, scale, reference));
     }
     let mut worst: f64 = 0.0;
     for i in 0..unknowns.len() {
         let row_max = (0..knowns.len())
-            .map(|j| fd_cols[j][i].abs() * knowns[j].1)
+            .map(|j| fd_cols[j][0][i].abs() * knowns[j].1)
             .fold(0.0, f64::max);
         if row_max == 0.0 {
             for col in &fmu_cols {
@@ -132,7 +171,10 @@ fn directional_error(me: &mut Instance<M>) -> f64 {
             continue;
         }
         for j in 0..knowns.len() {
-            let e = (fmu_cols[j][i] - fd_cols[j][i]).abs() * knowns[j].1 / row_max;
+            let e = fd_cols[j]
+                .iter()
+                .map(|fd| (fmu_cols[j][i] - fd[i]).abs() * knowns[j].1 / row_max)
+                .fold(f64::INFINITY, f64::min);
             worst = worst.max(e);
         }
     }
@@ -162,10 +204,8 @@ fn directional_error(me: &mut Instance<M>) -> f64 {
 
 #[test]
 fn directional_derivatives_match_an_independent_central_difference() {
-    // (what, enumerations, values, time [s], tolerance). At the extended stop chamber A sits
-    // at the supply pressure: the P->A edge's pressure drop is ~0, where the orifice law is
-    // only once differentiable (a |Δp|·Δp term of the laminar-turbulent blend), so both
-    // difference quotients straddle a jump of the second derivative and differ by O(step).
+    // (what, enumerations, values, time [s], tolerance). The FMU's derivatives are exact (dual
+    // numbers); the errors measured are those of the Richardson-extrapolated reference.
     type Case<'a> = (
         &'a str,
         &'a [(&'a str, i32)],
@@ -173,26 +213,68 @@ fn directional_derivatives_match_an_independent_central_difference() {
         f64,
         f64,
     );
-    let cases: [Case; 4] = [
-        ("default run, extending", &[], &[], 0.5, 2e-5),
-        ("default run, slipping back", &[], &[], 0.004, 2e-5),
+    let cases: [Case; 7] = [
+        ("default run, extending", &[], &[], 0.5, 1e-8),
+        ("default run, slipping back", &[], &[], 0.004, 1e-8),
         (
             "pi_spool position loop with a fixed pump",
             &[("control.mode", 3), ("supply.model", 2)],
             &[("control.ki_spool", 0.05), ("y_ref", 0.15)],
             0.3,
-            2e-5,
+            1e-8,
         ),
-        ("default run, at the extended stop", &[], &[], 1.5, 5e-3),
+        (
+            "solenoid valve",
+            &[("valve.model", 3)],
+            &[("u", 0.3)],
+            0.05,
+            1e-8,
+        ),
+        ("EHSV", &[("valve.model", 4)], &[], 0.05, 1e-8),
+        (
+            "pilot-operated valve",
+            &[("valve.model", 5)],
+            &[],
+            0.05,
+            1e-8,
+        ),
+        (
+            "pid_feedforward with a compensated pump",
+            &[("control.mode", 2), ("supply.model", 3)],
+            &[("y_ref", 0.3)],
+            0.2,
+            1e-8,
+        ),
     ];
     for (what, enums, values, t, tol) in cases {
         let mut me = me_at(enums, values, t);
-        let e = directional_error(&mut me);
+        let e = directional_error(&mut me, Reference::Richardson(1e-5));
         println!(
             "{what} at t = {t} s: largest relative error of the directional derivatives {e:.2e}"
         );
         assert!(e < tol, "{what}: {e:e}");
     }
+}
+
+#[test]
+fn at_a_once_differentiable_point_the_differences_converge_to_the_directional_derivatives() {
+    // Held at the extended stop, chamber A sits at the supply pressure: the P→A drop is ~0,
+    // where the laminar–turbulent orifice law is only C¹ (a Δp·|Δp| term) and strongly curved,
+    // so difference quotients of practical steps are far off (4 % at 1e-4). Their error must
+    // fall with the step towards the FMU's exact derivatives (measured: 100× per decade).
+    let mut me = me_at(&[], &[], 1.5);
+    let errors: Vec<f64> = [1e-4, 1e-5, 1e-6]
+        .iter()
+        .map(|&h| directional_error(&mut me, Reference::Plain(h)))
+        .collect();
+    println!(
+        "at the extended stop: errors of central differences of steps 1e-4, 1e-5, 1e-6: {errors:?}"
+    );
+    assert!(
+        errors[1] < 0.3 * errors[0] && errors[2] < 0.3 * errors[1],
+        "{errors:?}"
+    );
+    assert!(errors[2] < 1e-4, "{errors:?}");
 }
 
 #[test]

@@ -267,7 +267,7 @@ impl HybridSystem<2> for Chambers {
 }
 
 use servo_cylinder::components::valves::pilot_operated::valve::{PilotOperatedValve, X_M, X_P};
-use servo_cylinder::components::valves::{Ports, ValveModel};
+use servo_cylinder::components::valves::{Ports, ValveDynamics, ValveModel};
 
 struct Valve {
     v: PilotOperatedValve,

@@ -11,7 +11,7 @@ use servo_cylinder::components::valves::ehsv::{Ehsv, OMEGA, P_A, P_B, THETA, V_A
 use servo_cylinder::components::valves::proportional::ProportionalValve;
 use servo_cylinder::components::valves::solenoid_valve::{Drive, SolenoidValve};
 
-use servo_cylinder::components::valves::{Ports, ValveModel};
+use servo_cylinder::components::valves::{Ports, ValveDynamics, ValveModel};
 use servo_cylinder::solver::{HybridSystem, Rosenbrock};
 
 /// A valve at fixed port pressures and a command held over each run.

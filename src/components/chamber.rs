@@ -52,13 +52,20 @@ impl Fluid {
     }
 
     /// ds/dt [1/s] of a chamber of volume `v_m3` receiving the net flow `q_net` [m³/s].
-    pub fn log_volume_rate(v_m3: f64, q_net_m3s: f64) -> f64 {
+    pub fn log_volume_rate<T: Real>(v_m3: T, q_net_m3s: T) -> T {
         -q_net_m3s / v_m3
     }
 
-    /// The pressure [Pa] of state s: the root of ϑ(p) = e^s, by Newton on ln p kept inside a
-    /// bracket (ϑ decreases monotonically from +∞ at p → 0).
-    pub fn pressure(&self, s: f64) -> f64 {
+    /// The pressure [Pa] of state s: the root of ϑ(p) = e^s. Its derivative is that of the
+    /// implicit function, dp/ds = ϑ/ϑ'(p) = −β_e(p), not that of the Newton iterations.
+    pub fn pressure<T: Real>(&self, s: T) -> T {
+        let p = self.solve_pressure(s.re());
+        s.chain_with(p, || -self.effective_bulk_modulus(p))
+    }
+
+    /// The root of ϑ(p) = e^s [Pa], by Newton on ln p kept inside a bracket (ϑ decreases
+    /// monotonically from +∞ at p → 0).
+    fn solve_pressure(&self, s: f64) -> f64 {
         let (eps, p0, beta) = (self.air_fraction, P_AIR_REF_PA, self.beta);
         let target = s.exp_m1(); // ϑ − 1
         let ln_liquid = (-eps).ln_1p();
@@ -144,6 +151,13 @@ mod tests {
                     (-dpds / be - 1.0).abs() < 1e-4,
                     "eps {eps} p {p}: {dpds} vs {be}"
                 );
+                // The dual number carries the implicit derivative: the same slope, exactly.
+                let d = f.pressure(crate::ad::Dual::<1>::seed(s0, 0));
+                assert_eq!(
+                    (d.re, d.eps[0]),
+                    (f.pressure(s0), -f.effective_bulk_modulus(d.re))
+                );
+                assert!((d.eps[0] / dpds - 1.0).abs() < 1e-4, "eps {eps} p {p}");
             }
         }
     }

@@ -7,6 +7,8 @@
 
 /// Second-order, critically damped state-variable filter on the position demand: gives the
 /// smooth y_d, v_d = ẏ_d (2.14a) and a_d = ÿ_d (2.14b) the feedforward needs.
+use crate::ad::Real;
+
 #[derive(Clone, Copy, Debug)]
 pub struct ReferenceFilter {
     /// Natural frequency ω_f [rad/s].
@@ -15,8 +17,8 @@ pub struct ReferenceFilter {
 
 impl ReferenceFilter {
     /// a_d = ω_f² (y_ref − y_d) − 2 ω_f v_d [m/s²].
-    pub fn acceleration(&self, y_ref: f64, y_d: f64, v_d: f64) -> f64 {
-        self.omega * self.omega * (y_ref - y_d) - 2.0 * self.omega * v_d
+    pub fn acceleration<T: Real>(&self, y_ref: T, y_d: T, v_d: T) -> T {
+        (y_ref - y_d) * (self.omega * self.omega) - v_d * (2.0 * self.omega)
     }
 }
 
@@ -47,11 +49,11 @@ impl Feedforward {
     /// tank p_t [Pa] and the load f_l [N] (+ opposing extension; the seed's k_s y_d). Eq. 2.21a
     /// for v_d ≥ 0, eq. 2.21b (with the "+" of seed-models.md pitfall 9) for v_d < 0. A demand
     /// the supply cannot drive saturates at full opening in the direction of v_d.
-    pub fn command(&self, v_d: f64, a_d: f64, p_p: f64, p_t: f64, f_l: f64) -> f64 {
+    pub fn command<T: Real>(&self, v_d: T, a_d: T, p_p: T, p_t: T, f_l: T) -> T {
         if v_d == 0.0 {
-            return 0.0;
+            return T::cst(0.0);
         }
-        let load = self.m * a_d + self.b * v_d + f_l;
+        let load = a_d * self.m + v_d * self.b + f_l;
         let den = if v_d > 0.0 {
             p_p * self.a_a - p_t * self.a_b - (load + self.f0)
         } else {
@@ -60,7 +62,7 @@ impl Feedforward {
         if den <= 0.0 {
             return v_d.signum();
         }
-        (v_d * (self.s() / den).sqrt()).clamp(-1.0, 1.0)
+        (v_d * (T::cst(self.s()) / den).sqrt()).clamp(-1.0, 1.0)
     }
 }
 
@@ -75,19 +77,23 @@ pub struct Pid {
 
 /// A saturating output u = clip(raw, −limit, limit) and the integrator rate that keeps it
 /// from winding up: de_int/dt = e, except 0 while saturated with e pushing further out.
-pub fn saturate_with_anti_windup(raw: f64, limit: f64, e: f64, integrating: bool) -> (f64, f64) {
+pub fn saturate_with_anti_windup<T: Real>(raw: T, limit: f64, e: T, integrating: bool) -> (T, T) {
     let u = raw.clamp(-limit, limit);
-    let winding =
-        (raw > limit && e * (raw.signum()) > 0.0) || (raw < -limit && e * raw.signum() > 0.0);
-    let rate = if integrating && !winding { e } else { 0.0 };
+    let pushing_out = e.re() * raw.re().signum() > 0.0;
+    let winding = (raw > limit || raw < -limit) && pushing_out;
+    let rate = if integrating && !winding {
+        e
+    } else {
+        T::cst(0.0)
+    };
     (u, rate)
 }
 
 impl Pid {
     /// The unsaturated command V_f + V_b [1]; the model clips it to ±1 with
     /// [`saturate_with_anti_windup`] (and watches the limit as an event indicator).
-    pub fn raw(&self, v_f: f64, e: f64, e_int: f64, e_dot: f64) -> f64 {
-        v_f + self.kp * e + self.ki * e_int + self.kd * e_dot
+    pub fn raw<T: Real>(&self, v_f: T, e: T, e_int: T, e_dot: T) -> T {
+        v_f + e * self.kp + e_int * self.ki + e_dot * self.kd
     }
 }
 

@@ -1,6 +1,8 @@
 //! Piston friction: Tustin/Stribeck law (seed 000 eq. 2.1e) while sliding, and the
 //! set-valued static friction of a stuck piston (seed 003 eq. 3,3: −F_s ≤ F ≤ F_s at ẏ = 0).
 
+use crate::ad::Real;
+
 #[derive(Clone, Copy, Debug)]
 pub struct Friction {
     /// Static (breakaway) friction F0 [N].
@@ -21,9 +23,9 @@ impl Friction {
 
     /// Sliding friction [N] opposing motion in direction `dir` (±1; the sign of v except at
     /// the instant of breakaway, where v = 0): F = dir (F_c + (F_s − F_c) e^{−(v/v_s)²}) + b v.
-    pub fn sliding(&self, v: f64, dir: f64) -> f64 {
+    pub fn sliding<T: Real>(&self, v: T, dir: f64) -> T {
         let r = v / self.v_s;
-        dir * (self.f_c + (self.f_s - self.f_c) * (-r * r).exp()) + self.b * v
+        ((-r * r).exp() * (self.f_s - self.f_c) + self.f_c) * dir + v * self.b
     }
 }
 

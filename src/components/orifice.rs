@@ -39,17 +39,19 @@ impl Orifice {
         let q = (cq * area * vel).copysign(dp);
         // Q = C_d A sgn(Δp) tanh(k v) v with k = 2 d_h / (ν λ_crit) and v = sqrt(2|Δp|/ρ):
         // ∂Q/∂Δp = C_d A (tanh(k v)/v + k sech²(k v)) / ρ, finite (2 C_d A k / ρ) at v = 0.
-        let k = 2.0 * d_h / (self.nu * self.lambda_crit);
-        let sech2 = 1.0 - th * th;
-        let th_over_v = if z < 1e-4 {
-            k * (1.0 - z * z / 3.0)
-        } else {
-            th / vel
-        };
-        let dq_ddp = self.cd * area * (th_over_v + k * sech2) / self.rho;
-        let dz_ddh = 2.0 * vel / (self.nu * self.lambda_crit);
-        let dq_ddh = (self.cd * area * sech2 * dz_ddh * vel).copysign(dp);
-        T::lin(q, [(area_m2, q / area), (d_h_m, dq_ddh), (dp_pa, dq_ddp)])
+        T::lin_with(q, [area_m2, d_h_m, dp_pa], || {
+            let k = 2.0 * d_h / (self.nu * self.lambda_crit);
+            let sech2 = 1.0 - th * th;
+            let th_over_v = if z < 1e-4 {
+                k * (1.0 - z * z / 3.0)
+            } else {
+                th / vel
+            };
+            let dq_ddp = self.cd * area * (th_over_v + k * sech2) / self.rho;
+            let dz_ddh = 2.0 * vel / (self.nu * self.lambda_crit);
+            let dq_ddh = (self.cd * area * sech2 * dz_ddh * vel).copysign(dp);
+            [q / area, dq_ddh, dq_ddp]
+        })
     }
 
     /// dQ/dΔp at Δp → 0 [m³/(s·Pa)]: the laminar limit C_d (2 d_h / (ν λ_crit)) A (2/ρ).

@@ -8,6 +8,7 @@
 //! the integrator, so nothing chatters.
 
 use super::friction::Friction;
+use crate::ad::Real;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u8)]
@@ -44,7 +45,7 @@ pub struct Piston {
 impl Piston {
     /// (dy/dt, dv/dt, friction force) in `mode` for velocity `v` and applied force `f_app`
     /// [N] (= p_A A_A − p_B A_B − F_ext, positive extending).
-    pub fn motion(&self, mode: PistonMode, v: f64, f_app: f64) -> (f64, f64, f64) {
+    pub fn motion<T: Real>(&self, mode: PistonMode, v: T, f_app: T) -> (T, T, T) {
         match mode {
             PistonMode::SlidingPos | PistonMode::SlidingNeg => {
                 let dir = if !self.friction.has_stiction() {
@@ -57,10 +58,10 @@ impl Piston {
                 let f_f = self.friction.sliding(v, dir);
                 (v, (f_app - f_f) / self.mass, f_f)
             }
-            PistonMode::Stuck => (0.0, 0.0, f_app),
+            PistonMode::Stuck => (T::cst(0.0), T::cst(0.0), f_app),
             // Stiction holds a pull away from the stop; the stop itself takes a push into it.
-            PistonMode::AtRetracted => (0.0, 0.0, f_app.max(0.0)),
-            PistonMode::AtExtended => (0.0, 0.0, f_app.min(0.0)),
+            PistonMode::AtRetracted => (T::cst(0.0), T::cst(0.0), f_app.max(T::cst(0.0))),
+            PistonMode::AtExtended => (T::cst(0.0), T::cst(0.0), f_app.min(T::cst(0.0))),
         }
     }
 

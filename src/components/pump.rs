@@ -2,6 +2,8 @@
 //! volumetric leakage, and a pressure-compensated variable-displacement pump whose
 //! compensator strokes the displacement from full at the cut-in pressure to zero at cut-off.
 
+use crate::ad::Real;
+
 #[derive(Clone, Copy, Debug)]
 pub struct Pump {
     /// Displacement per revolution at full stroke [m³/rev].
@@ -15,8 +17,8 @@ pub struct Pump {
 impl Pump {
     /// Delivered flow [m³/s] at stroke fraction `stroke` ∈ [0, 1] against the pressure rise
     /// `dp` = p_out − p_in [Pa]: Q = ε D n − C_leak Δp (the ideal pump has C_leak = 0).
-    pub fn flow(&self, stroke: f64, dp_pa: f64) -> f64 {
-        stroke * self.displacement * self.speed - self.c_leak * dp_pa
+    pub fn flow<T: Real>(&self, stroke: T, dp_pa: T) -> T {
+        stroke * self.displacement * self.speed - dp_pa * self.c_leak
     }
 }
 
@@ -34,12 +36,12 @@ pub struct Compensator {
 impl Compensator {
     /// Steady stroke fraction at outlet pressure p: 1 below cut-in, 0 above cut-off, linear
     /// in between (seed 000 §2.6: "sharply from the high value at cut-in to zero at cut-off").
-    pub fn stroke_demand(&self, p_pa: f64) -> f64 {
-        ((self.p_cut_off - p_pa) / (self.p_cut_off - self.p_cut_in)).clamp(0.0, 1.0)
+    pub fn stroke_demand<T: Real>(&self, p_pa: T) -> T {
+        ((-p_pa + self.p_cut_off) / (self.p_cut_off - self.p_cut_in)).clamp(0.0, 1.0)
     }
 
     /// dε/dt [1/s] of the stroke fraction ε (first-order stroking).
-    pub fn stroke_rate(&self, stroke: f64, p_pa: f64) -> f64 {
+    pub fn stroke_rate<T: Real>(&self, stroke: T, p_pa: T) -> T {
         (self.stroke_demand(p_pa) - stroke) / self.tau
     }
 }

@@ -2,6 +2,8 @@
 //! poppet opens, with first-order lag τ, to pass k (p − p_crack): the straight pressure–flow
 //! characteristic a datasheet gives (cracking pressure and gradient).
 
+use crate::ad::Real;
+
 #[derive(Clone, Copy, Debug)]
 pub struct ReliefValve {
     /// Cracking pressure [Pa].
@@ -14,15 +16,15 @@ pub struct ReliefValve {
 
 impl ReliefValve {
     /// Opening state s [Pa]: the overpressure the poppet has followed so far. ds/dt [Pa/s].
-    pub fn opening_rate(&self, s_pa: f64, p_pa: f64) -> f64 {
-        ((p_pa - self.p_crack).max(0.0) - s_pa) / self.tau
+    pub fn opening_rate<T: Real>(&self, s_pa: T, p_pa: T) -> T {
+        ((p_pa - self.p_crack).max(T::cst(0.0)) - s_pa) / self.tau
     }
 
     /// Flow to tank [m³/s] at opening s: k·s, but never more than the gradient times the drop
     /// across the valve (continuous in p: a poppet still open as p falls to the tank
     /// pressure passes less and less, and cannot pump backwards).
-    pub fn flow(&self, s_pa: f64, p_pa: f64, p_tank_pa: f64) -> f64 {
-        self.gradient * s_pa.min(p_pa - p_tank_pa).max(0.0)
+    pub fn flow<T: Real>(&self, s_pa: T, p_pa: T, p_tank_pa: T) -> T {
+        s_pa.min(p_pa - p_tank_pa).max(T::cst(0.0)) * self.gradient
     }
 }
 

@@ -937,6 +937,7 @@ mod tests {
         fn continuous_states(&self, _: &mut [f64]) {}
         fn set_continuous_states(&mut self, _: &[f64]) {}
         fn state_derivatives(&self, _: &mut [f64]) {}
+        fn directional_derivative(&self, _: &[f64], _: &[f64], _: &mut [f64]) {}
         fn event_indicators(&self, _: &mut [f64]) {}
         fn state_nominals(&self, _: &mut [f64]) {}
         fn update_discrete_states(&mut self, _: EventSink) -> bool {

@@ -255,6 +255,12 @@ pub trait Model: Sized + Send + 'static {
     /// dx/dt at the current (t, x, inputs) in the current modes; 0 for states that do not move
     /// in this configuration.
     fn state_derivatives(&self, dx: &mut [f64]);
+    /// The directional derivative of every real variable the model computes (outputs, state
+    /// derivatives; by value reference, 0 elsewhere) at the current (t, x, inputs) in the
+    /// current modes, along the states moving at `dx_states` (state-vector order) and the
+    /// inputs at `d_reals` (by value reference, 0 where not seeded). From the model's
+    /// Jacobian, not a difference quotient.
+    fn directional_derivative(&self, dx_states: &[f64], d_reals: &[f64], out: &mut [f64]);
     /// The event indicators (`EVENT_INDICATORS.len()` long): each changes sign where a mode
     /// switches or the right-hand side has a kink.
     fn event_indicators(&self, z: &mut [f64]);

@@ -5,12 +5,13 @@ pub mod params;
 pub mod valve;
 pub mod variables;
 
+use crate::ad::{Dual, Real};
 use crate::components::chamber::Fluid;
 use crate::components::controller::saturate_with_anti_windup;
 use crate::components::piston::PistonMode;
 use crate::components::spool_dynamics::SpoolMode;
 use crate::components::spool_valve::SpoolValve;
-use crate::components::valves::{Ports, ValveModel};
+use crate::components::valves::{Ports, ValveDynamics, ValveModel};
 use crate::fmi2::state_blob::{Reader, Writer};
 use crate::fmi2::{EnumVariable, EventSink, Model, StateVariable, StepFailure, Variable, Variant};
 use crate::solver::{HybridSystem, Rosenbrock, Stats};
@@ -39,26 +40,63 @@ pub const V_D: usize = state::CONTROL_V_D;
 pub const N_STATES: usize = variables::N_STATES;
 /// Event indicators of model exchange (their meaning: modelDescription/variables.txt).
 pub const N_INDICATORS: usize = variables::N_EVENT_INDICATORS;
+/// Derivative lanes of the dual numbers the integrator's Jacobian is formed with: one
+/// evaluation covers the at most 12 moving states of the ideal servovalve's configurations;
+/// the valve members with more states take two.
+pub const JACOBIAN_LANES: usize = 12;
 /// How far past the master's event point [s, per second of model time] model exchange looks
 /// for a switching surface it has reached: far above CVODE's root tolerance (~1e-14 s),
 /// far below any time scale of the model.
 const EVENT_LOOKAHEAD_S: f64 = 1e-9;
 
-/// Input values at one instant.
+/// Input values at one instant (on f64, or on dual numbers moving with input seeds).
 #[derive(Clone, Copy, Debug, Default)]
-pub struct Inputs {
+pub struct Inputs<T = f64> {
     /// Valve command [1].
-    pub u: f64,
+    pub u: T,
     /// External force, positive pushing the rod in [N].
-    pub f_ext: f64,
+    pub f_ext: T,
     /// Supply and tank pressure [Pa].
-    pub p_s: f64,
-    pub p_t: f64,
+    pub p_s: T,
+    pub p_t: T,
     /// Position demand [m].
-    pub y_ref: f64,
+    pub y_ref: T,
     /// Imposed rod position [m] and velocity [m/s] (motion_input causality).
-    pub y_in: f64,
-    pub v_in: f64,
+    pub y_in: T,
+    pub v_in: T,
+}
+
+impl Inputs {
+    /// The inputs from their values by value reference.
+    fn from_vr(g: impl Fn(usize) -> f64) -> Self {
+        Inputs {
+            u: g(vr::U),
+            f_ext: g(vr::F_EXT),
+            p_s: g(vr::P_S),
+            p_t: g(vr::P_T),
+            y_ref: g(vr::Y_REF),
+            y_in: g(vr::Y_IN),
+            v_in: g(vr::V_IN),
+        }
+    }
+
+    /// `f(value, d)` of each input with its counterpart in `d`.
+    fn zip<T>(&self, d: &Inputs, f: impl Fn(f64, f64) -> T) -> Inputs<T> {
+        Inputs {
+            u: f(self.u, d.u),
+            f_ext: f(self.f_ext, d.f_ext),
+            p_s: f(self.p_s, d.p_s),
+            p_t: f(self.p_t, d.p_t),
+            y_ref: f(self.y_ref, d.y_ref),
+            y_in: f(self.y_in, d.y_in),
+            v_in: f(self.v_in, d.v_in),
+        }
+    }
+
+    /// The inputs as constants of a dual-number evaluation.
+    fn constant<T: Real>(&self) -> Inputs<T> {
+        self.zip(self, |v, _| T::cst(v))
+    }
 }
 
 /// The inputs over a communication step: the values the master set at t0, moving at the
@@ -77,18 +115,7 @@ pub struct InputTrack {
 impl InputTrack {
     /// `d` holds the rates by value reference, NaN where the master gave none.
     fn from_values(t0: f64, r: &[f64], d: &[f64]) -> Self {
-        let pick = |a: &[f64]| {
-            let g = |vr: usize| if a[vr].is_nan() { 0.0 } else { a[vr] };
-            Inputs {
-                u: g(vr::U),
-                f_ext: g(vr::F_EXT),
-                p_s: g(vr::P_S),
-                p_t: g(vr::P_T),
-                y_ref: g(vr::Y_REF),
-                y_in: g(vr::Y_IN),
-                v_in: g(vr::V_IN),
-            }
-        };
+        let pick = |a: &[f64]| Inputs::from_vr(|vr| if a[vr].is_nan() { 0.0 } else { a[vr] });
         InputTrack {
             t0,
             value: pick(r),
@@ -176,47 +203,51 @@ impl std::fmt::Display for ModeSwitch {
 }
 
 /// Algebraic quantities at a state, shared by the derivatives, events and outputs.
-struct Point {
+struct Point<T = f64> {
     /// The inputs at this instant.
-    i: Inputs,
+    i: Inputs<T>,
     /// Chamber pressures [Pa].
-    p_a: f64,
-    p_b: f64,
+    p_a: T,
+    p_b: T,
     /// Piston position [m] and velocity [m/s]: the states, or the imposed motion.
-    y: f64,
-    v: f64,
+    y: T,
+    v: T,
     /// Pressure at port P [Pa].
-    p_sup: f64,
+    p_sup: T,
     /// The valve's four port pressures [Pa].
-    ports: Ports,
+    ports: Ports<T>,
     /// Valve command applied [1] and the integrator rate of the controller [m].
-    u: f64,
-    e_rate: f64,
+    u: T,
+    e_rate: T,
     /// Closed loop: the controller output before its limit, in units of the limit [1], and
     /// the position error it integrates [m] (0 in open loop).
-    u_raw: f64,
-    e: f64,
+    u_raw: T,
+    e: T,
     /// Demand acceleration of the reference filter [m/s²].
-    a_d: f64,
-    q_a: f64,
-    q_b: f64,
+    a_d: T,
+    q_a: T,
+    q_b: T,
     /// Flow drawn from port P [m³/s].
-    q_p: f64,
+    q_p: T,
     /// Net hydraulic minus external force on the piston, + extending [N].
-    f_app: f64,
+    f_app: T,
 }
 
 impl Dynamics {
     fn point(&self, t: f64, x: &[f64; N_STATES]) -> Point {
+        self.point_t(self.inputs.at(t), x)
+    }
+
+    /// The algebraic quantities at inputs `i` and state `x`, on any [`Real`].
+    fn point_t<T: Real>(&self, i: Inputs<T>, x: &[T; N_STATES]) -> Point<T> {
         let p = &self.p;
-        let i = self.inputs.at(t);
         let (y, v) = if p.motion_input {
             // An imposed motion beyond a stop is held there: the stop takes the velocity.
             let stroke = p.piston.stroke;
             let at_stop = (i.y_in <= 0.0 && i.v_in < 0.0) || (i.y_in >= stroke && i.v_in > 0.0);
             (
                 i.y_in.clamp(0.0, stroke),
-                if at_stop { 0.0 } else { i.v_in },
+                if at_stop { T::cst(0.0) } else { i.v_in },
             )
         } else {
             (x[Y], x[V])
@@ -226,14 +257,15 @@ impl Dynamics {
         } else {
             p.fluid.pressure(x[S_SUP])
         };
+        let zero = T::cst(0.0);
         let (u, e_rate, a_d, u_raw, e) = match p.control {
-            Control::OpenLoop => (i.u, 0.0, 0.0, 0.0, 0.0),
+            Control::OpenLoop => (i.u, zero, zero, zero, zero),
             Control::PidFeedforward => {
                 let (y_d, v_d) = (x[Y_D], x[V_D]);
                 let a_d = p.filter.acceleration(i.y_ref, y_d, v_d);
                 // The load the feedforward expects: the external force and the spring (k_s y_d).
-                let f_l = i.f_ext + p.k_load * y_d;
-                let v_f = p.ff_gain * p.feedforward.command(v_d, a_d, p_sup, i.p_t, f_l);
+                let f_l = i.f_ext + y_d * p.k_load;
+                let v_f = p.feedforward.command(v_d, a_d, p_sup, i.p_t, f_l) * p.ff_gain;
                 let e = y_d - y;
                 let raw = p.pid.raw(v_f, e, x[E_INT], v_d - v);
                 let (u, rate) = saturate_with_anti_windup(raw, 1.0, e, p.pid.ki != 0.0);
@@ -242,9 +274,9 @@ impl Dynamics {
             Control::PiSpool => {
                 let e = i.y_ref - y;
                 let x_max = p.spool.x_max;
-                let raw = p.kp_spool * e + p.ki_spool * x[E_INT];
+                let raw = e * p.kp_spool + x[E_INT] * p.ki_spool;
                 let (x_ref, rate) = saturate_with_anti_windup(raw, x_max, e, p.ki_spool != 0.0);
-                (x_ref / x_max, rate, 0.0, raw / x_max, e)
+                (x_ref / x_max, rate, zero, raw / x_max, e)
             }
         };
         let (p_a, p_b) = (p.fluid.pressure(x[S_A]), p.fluid.pressure(x[S_B]));
@@ -272,13 +304,13 @@ impl Dynamics {
             q_a: f.q_a,
             q_b: f.q_b,
             q_p: f.q_p,
-            f_app: p_a * p.a_a - p_b * p.a_b - i.f_ext - p.k_load * y,
+            f_app: p_a * p.a_a - p_b * p.a_b - i.f_ext - y * p.k_load,
         }
     }
 
     /// Friction force [N] at a point: the piston's mode decides (stuck, stop, sliding); an
     /// imposed motion slides in the direction of its velocity.
-    fn friction(&self, pt: &Point) -> f64 {
+    fn friction<T: Real>(&self, pt: &Point<T>) -> T {
         if self.p.motion_input {
             let fr = &self.p.piston.friction;
             if pt.v == 0.0 {
@@ -286,19 +318,22 @@ impl Dynamics {
                 let f_hyd = pt.p_a * self.p.a_a - pt.p_b * self.p.a_b;
                 return f_hyd.clamp(-fr.f_s, fr.f_s);
             }
-            return fr.sliding(pt.v, pt.v.signum());
+            return fr.sliding(pt.v, pt.v.re().signum());
         }
         self.p.piston.motion(self.piston_mode, pt.v, pt.f_app).2
     }
 
     /// (pump flow, relief flow) [m³/s] at supply pressure p_sup.
-    fn supply_flows(&self, x: &[f64; N_STATES], pt: &Point) -> (f64, f64) {
+    fn supply_flows<T: Real>(&self, x: &[T; N_STATES], pt: &Point<T>) -> (T, T) {
         let p = &self.p;
         let p_t = pt.i.p_t;
         let dp = pt.p_sup - p_t;
         match p.supply {
-            Supply::IdealSource => (pt.q_p, 0.0),
-            Supply::FixedPump => (p.pump.flow(1.0, dp), p.relief.flow(x[X_REL], pt.p_sup, p_t)),
+            Supply::IdealSource => (pt.q_p, T::cst(0.0)),
+            Supply::FixedPump => (
+                p.pump.flow(T::cst(1.0), dp),
+                p.relief.flow(x[X_REL], pt.p_sup, p_t),
+            ),
             Supply::CompensatedPump => (
                 p.pump.flow(x[STROKE].clamp(0.0, 1.0), dp),
                 p.relief.flow(x[X_REL], pt.p_sup, p_t),
@@ -357,14 +392,17 @@ impl Dynamics {
     }
 }
 
-impl HybridSystem<N_STATES> for Dynamics {
-    fn rhs(&self, t: f64, x: &[f64; N_STATES], dx: &mut [f64; N_STATES]) {
+impl Dynamics {
+    /// dx/dt at inputs `i` and state `x` in the current modes, on any [`Real`]: on f64 the
+    /// simulation, on dual numbers its Jacobian (automatic differentiation).
+    pub fn rhs_t<T: Real>(&self, i: Inputs<T>, x: &[T; N_STATES], dx: &mut [T; N_STATES]) {
         let p = &self.p;
-        let pt = self.point(t, x);
+        let zero = T::cst(0.0);
+        let pt = self.point_t(i, x);
         // Spool, second order with stroke limits; or the valve member's own dynamics.
         with_member!(&self.valve, m, slots => {
             let xm = gather(x, slots);
-            let mut dm = xm.map(|_| 0.0);
+            let mut dm = xm.map(|_| zero);
             m.rhs(pt.u, &pt.ports, &xm, &mut dm);
             scatter(dx, slots, &dm);
         }, ideal => {
@@ -374,18 +412,18 @@ impl HybridSystem<N_STATES> for Dynamics {
                     p.spool
                         .acceleration(p.spool.reference(pt.u), x[X_V], x[V_V]),
                 ),
-                _ => (0.0, 0.0),
+                _ => (zero, zero),
             };
         });
         // Chambers, eq. 2.1b,c; leakage A → B.
-        let v_a = p.v_a0 + p.a_a * pt.y;
-        let v_b = p.v_b0 + p.a_b * (p.piston.stroke - pt.y);
-        let q_leak = p.c_leak * (pt.p_a - pt.p_b);
-        dx[S_A] = Fluid::log_volume_rate(v_a, pt.q_a - p.a_a * pt.v - q_leak);
-        dx[S_B] = Fluid::log_volume_rate(v_b, pt.q_b + p.a_b * pt.v + q_leak);
+        let v_a = pt.y * p.a_a + p.v_a0;
+        let v_b = (-pt.y + p.piston.stroke) * p.a_b + p.v_b0;
+        let q_leak = (pt.p_a - pt.p_b) * p.c_leak;
+        dx[S_A] = Fluid::log_volume_rate(v_a, pt.q_a - pt.v * p.a_a - q_leak);
+        dx[S_B] = Fluid::log_volume_rate(v_b, pt.q_b + pt.v * p.a_b + q_leak);
         // Piston, eq. 2.1d with friction and stops; or the motion the master imposes.
         (dx[Y], dx[V]) = if p.motion_input {
-            (0.0, 0.0)
+            (zero, zero)
         } else {
             let (dy, dv, _) = p.piston.motion(self.piston_mode, x[V], pt.f_app);
             (dy, dv)
@@ -393,14 +431,14 @@ impl HybridSystem<N_STATES> for Dynamics {
         // Supply: pump and relief valve into the supply volume (seed 000 §2.6).
         let (q_pump, q_relief) = self.supply_flows(x, &pt);
         (dx[S_SUP], dx[X_REL], dx[STROKE]) = match p.supply {
-            Supply::IdealSource => (0.0, 0.0, 0.0),
+            Supply::IdealSource => (zero, zero, zero),
             _ => (
-                Fluid::log_volume_rate(p.v_supply, q_pump - q_relief - pt.q_p),
+                Fluid::log_volume_rate(T::cst(p.v_supply), q_pump - q_relief - pt.q_p),
                 p.relief.opening_rate(x[X_REL], pt.p_sup),
                 if p.supply == Supply::CompensatedPump {
                     p.compensator.stroke_rate(x[STROKE], pt.p_sup)
                 } else {
-                    0.0
+                    zero
                 },
             ),
         };
@@ -408,8 +446,51 @@ impl HybridSystem<N_STATES> for Dynamics {
         dx[E_INT] = pt.e_rate;
         (dx[Y_D], dx[V_D]) = match p.control {
             Control::PidFeedforward => (x[V_D], pt.a_d),
-            _ => (0.0, 0.0),
+            _ => (zero, zero),
         };
+    }
+
+    /// ∂f/∂x at (t, x) over the moving states, by forward-mode automatic differentiation:
+    /// [`JACOBIAN_LANES`] columns per evaluation of [`Self::rhs_t`] on dual numbers. The
+    /// columns of the states held constant stay 0.
+    pub fn state_jacobian(
+        &self,
+        t: f64,
+        x: &[f64; N_STATES],
+        jac: &mut [[f64; N_STATES]; N_STATES],
+    ) {
+        type D = Dual<JACOBIAN_LANES>;
+        let i = self.inputs.at(t).constant::<D>();
+        // The moving states' indices, packed (no allocation on the integrator's path).
+        let (mut columns, mut n) = ([0; N_STATES], 0);
+        for (j, _) in self.active().iter().enumerate().filter(|(_, &a)| a) {
+            columns[n] = j;
+            n += 1;
+        }
+        for chunk in columns[..n].chunks(JACOBIAN_LANES) {
+            let mut xd = x.map(D::cst);
+            for (lane, &j) in chunk.iter().enumerate() {
+                xd[j] = D::seed(x[j], lane);
+            }
+            let mut dx = [D::cst(0.0); N_STATES];
+            self.rhs_t(i, &xd, &mut dx);
+            for (row, d) in jac.iter_mut().zip(&dx) {
+                for (lane, &j) in chunk.iter().enumerate() {
+                    row[j] = d.eps[lane];
+                }
+            }
+        }
+    }
+}
+
+impl HybridSystem<N_STATES> for Dynamics {
+    fn rhs(&self, t: f64, x: &[f64; N_STATES], dx: &mut [f64; N_STATES]) {
+        self.rhs_t(self.inputs.at(t), x, dx);
+    }
+
+    fn jacobian(&self, t: f64, x: &[f64; N_STATES], jac: &mut [[f64; N_STATES]; N_STATES]) -> bool {
+        self.state_jacobian(t, x, jac);
+        true
     }
 
     fn time_dependent(&self) -> bool {
@@ -662,8 +743,14 @@ impl ServoCylinder {
 
     /// The outputs at (t, x), by value reference.
     fn outputs_at(&self, t: f64, x: &[f64; N_STATES], r: &mut [f64]) {
+        self.outputs_t(self.sys.inputs.at(t), x, r);
+    }
+
+    /// The outputs (with the state and derivative variables) at inputs `i` and state `x`, by
+    /// value reference, on any [`Real`].
+    fn outputs_t<T: Real>(&self, i: Inputs<T>, x: &[T; N_STATES], r: &mut [T]) {
         let sys = &self.sys;
-        let pt = sys.point(t, x);
+        let pt = sys.point_t(i, x);
         let f_f = sys.friction(&pt);
         let (q_pump, q_relief) = sys.supply_flows(x, &pt);
         r[vr::Y] = pt.y;
@@ -686,18 +773,39 @@ impl ServoCylinder {
         r[vr::Q_RELIEF] = q_relief;
         r[vr::P_HYD] = (pt.p_sup - pt.i.p_t) * q_pump;
         r[vr::Q_P] = pt.q_p;
+        let zero = T::cst(0.0);
         (r[vr::I_COIL_A], r[vr::I_COIL_B], r[vr::X_PILOT]) = match &sys.valve {
-            Valve::IdealServo | Valve::Proportional(_) => (0.0, 0.0, 0.0),
-            Valve::Solenoid(_) => (x[state::SOLENOID_I_1], x[state::SOLENOID_I_2], 0.0),
-            Valve::Ehsv(v) => (v.current(pt.u), 0.0, v.flapper(x[state::EHSV_THETA])),
+            Valve::IdealServo | Valve::Proportional(_) => (zero, zero, zero),
+            Valve::Solenoid(_) => (x[state::SOLENOID_I_1], x[state::SOLENOID_I_2], zero),
+            Valve::Ehsv(v) => (v.current(pt.u), zero, v.flapper(x[state::EHSV_THETA])),
             Valve::PilotOperated(v) => {
                 let (i_a, i_b) = v.currents(&gather(x, &valve::PILOT_STATES));
                 (i_a, i_b, x[state::PILOT_X_P])
             }
         };
-        let dx = self.derivatives_at(t, x);
+        let mut dx = [zero; N_STATES];
+        sys.rhs_t(i, x, &mut dx);
+        let active = sys.active();
         for (k, s) in variables::STATES.iter().enumerate() {
-            (r[s.vr as usize], r[s.der_vr as usize]) = (x[k], dx[k]);
+            let d = if active[k] { dx[k] } else { zero };
+            (r[s.vr as usize], r[s.der_vr as usize]) = (x[k], d);
+        }
+    }
+
+    /// The derivative of every real variable [`Self::outputs_t`] writes, by value reference,
+    /// along the states moving at `dx` and the inputs at `d_inputs`: one evaluation on dual
+    /// numbers at the current (t, x).
+    fn tangent(&self, dx: &[f64], d_inputs: &Inputs, out: &mut [f64]) {
+        let x: [Dual<1>; N_STATES] = std::array::from_fn(|k| Dual::new(self.x[k], [dx[k]]));
+        let i = self
+            .sys
+            .inputs
+            .at(self.t)
+            .zip(d_inputs, |v, d| Dual::new(v, [d]));
+        let mut r = vec![Dual::cst(0.0); out.len()];
+        self.outputs_t(i, &x, &mut r);
+        for (o, d) in out.iter_mut().zip(&r) {
+            *o = d.eps[0];
         }
     }
 
@@ -782,45 +890,15 @@ impl Model for ServoCylinder {
         self.outputs_at(self.t, &self.x, r);
     }
 
-    /// d/dt of every output: along the state derivative and the input rates (from the
-    /// model, exact for y and v; a directional difference of the output map for the rest).
+    /// d/dt of every output: its derivative along the state derivative and the input rates
+    /// (forward-mode automatic differentiation, exact).
     fn output_derivatives(&self, r: &mut [f64]) {
-        let dx = self.derivatives();
-        let (t, x) = (self.t, &self.x);
-        let scale = self.sys.scale();
-        // A step of the state of about 1e-7 of its scales along dx.
-        let tau = (0..N_STATES)
-            .filter(|&i| dx[i] != 0.0)
-            .map(|i| 1e-7 * (scale[i] + x[i].abs()) / dx[i].abs())
-            .fold(1e-6, f64::min);
-        let mut xp = *x;
-        for i in 0..N_STATES {
-            xp[i] += tau * dx[i];
+        let track = &self.sys.inputs;
+        let mut rate = track.rate;
+        if track.y_follows_v {
+            rate.y_in = track.at(self.t).v_in;
         }
-        let mut here = vec![0.0; r.len()];
-        self.outputs_at(t, x, &mut here);
-        self.outputs_at(t + tau, &xp, r);
-        for (d, h0) in r.iter_mut().zip(&here) {
-            *d = (*d - h0) / tau;
-        }
-        if self.sys.p.motion_input {
-            let track = &self.sys.inputs;
-            let i = track.at(t);
-            let dy = if track.y_follows_v {
-                i.v_in
-            } else {
-                track.rate.y_in
-            };
-            (r[vr::Y], r[vr::V]) = (dy, track.rate.v_in);
-        } else {
-            (r[vr::Y], r[vr::V]) = (dx[Y], dx[V]);
-        }
-        r[vr::X_V] = dx[X_V];
-        // ds = −dp/β_e: the pressure rates from the log-volume rates.
-        let fluid = &self.sys.p.fluid;
-        for (out, s) in [(vr::P_A, S_A), (vr::P_B, S_B)] {
-            r[out] = -fluid.effective_bulk_modulus(fluid.pressure(x[s])) * dx[s];
-        }
+        self.tangent(&self.derivatives(), &rate, r);
     }
 
     fn time(&self) -> f64 {
@@ -874,6 +952,10 @@ impl Model for ServoCylinder {
 
     fn state_derivatives(&self, dx: &mut [f64]) {
         dx.copy_from_slice(&self.derivatives_at(self.t, &self.x));
+    }
+
+    fn directional_derivative(&self, dx_states: &[f64], d_reals: &[f64], out: &mut [f64]) {
+        self.tangent(dx_states, &Inputs::from_vr(|vr| d_reals[vr]), out);
     }
 
     fn event_indicators(&self, z: &mut [f64]) {

@@ -67,12 +67,12 @@ pub const PILOT_STATES: [usize; 13] = [
 ];
 
 /// A member's own states out of the model's state vector.
-pub fn gather<const M: usize>(x: &[f64; N_STATES], slots: &[usize; M]) -> [f64; M] {
+pub fn gather<T: Copy, const M: usize>(x: &[T; N_STATES], slots: &[usize; M]) -> [T; M] {
     std::array::from_fn(|k| x[slots[k]])
 }
 
 /// A member's own states (or their derivatives) into the model's state vector.
-pub fn scatter<const M: usize>(x: &mut [f64; N_STATES], slots: &[usize; M], v: &[f64; M]) {
+pub fn scatter<T: Copy, const M: usize>(x: &mut [T; N_STATES], slots: &[usize; M], v: &[T; M]) {
     for (&slot, &value) in slots.iter().zip(v) {
         x[slot] = value;
     }

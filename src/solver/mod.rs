@@ -20,6 +20,12 @@ pub trait HybridSystem<const N: usize> {
     fn time_dependent(&self) -> bool {
         false
     }
+    /// Writes ∂f/∂x at (t, x) in the current mode into `jac` (zeroed by the caller) if the
+    /// system forms it exactly (automatic differentiation); false leaves it to the
+    /// integrator's finite differences.
+    fn jacobian(&self, _t: f64, _x: &[f64; N], _jac: &mut [[f64; N]; N]) -> bool {
+        false
+    }
     /// Calls `g` with each event function of the current mode at (t, x); all are ≤ 0 while
     /// the mode is consistent.
     fn events(&self, t: f64, x: &[f64; N], g: &mut dyn FnMut(f64));

@@ -115,7 +115,8 @@ impl<const N: usize> Rosenbrock<N> {
         }
     }
 
-    /// Finite-difference Jacobian at (t, x) with f0 = f(t, x), over the active states.
+    /// The system's own Jacobian at (t, x), or a finite-difference one (f0 = f(t, x)) over
+    /// the active states.
     fn jacobian<S: HybridSystem<N>>(
         &mut self,
         sys: &S,
@@ -125,6 +126,10 @@ impl<const N: usize> Rosenbrock<N> {
         scale: &[f64; N],
     ) -> [[f64; N]; N] {
         let mut jac = [[0.0; N]; N];
+        self.stats.jacobians += 1;
+        if sys.jacobian(t, x, &mut jac) {
+            return jac;
+        }
         let mut xp = *x;
         let mut fp = [0.0; N];
         let active = sys.active();
@@ -137,7 +142,6 @@ impl<const N: usize> Rosenbrock<N> {
             }
             xp[j] = x[j];
         }
-        self.stats.jacobians += 1;
         self.stats.rhs_evals += active.iter().filter(|a| **a).count() as u64;
         jac
     }

@@ -1,4 +1,4 @@
-//! Test support for the [`ValveDynamics`] members: the Jacobian of `rhs_t` and `flows_t` from
+//! Test support for the [`ValveDynamics`] members: the Jacobian of `rhs` and `flows` from
 //! dual numbers against central finite differences of their f64 evaluation.
 
 use super::{Ports, ValveDynamics};
@@ -19,8 +19,8 @@ fn outputs<T: Real, V: ValveDynamics<M>, const M: usize>(valve: &V, inputs: &[T]
         p_b: inputs[M + 4],
     };
     let mut dx = [T::cst(0.0); M];
-    valve.rhs_t(inputs[M], &ports, &x, &mut dx);
-    let q = valve.flows_t(&x, &ports);
+    valve.rhs(inputs[M], &ports, &x, &mut dx);
+    let q = valve.flows(&x, &ports);
     dx.into_iter().chain([q.q_a, q.q_b, q.q_p]).collect()
 }
 

@@ -337,7 +337,7 @@ impl Ehsv {
 /// The armature, the pilot chambers, and each spool's force balance while free (at rest on a
 /// stop).
 impl ValveDynamics<8> for Ehsv {
-    fn rhs_t<T: Real>(&self, u: T, p: &Ports<T>, x: &[T; 8], dx: &mut [T; 8]) {
+    fn rhs<T: Real>(&self, u: T, p: &Ports<T>, x: &[T; 8], dx: &mut [T; 8]) {
         let (m, pl) = (&self.motor, &self.pilot);
         let (theta, omega, p_a, p_b) = (x[THETA], x[OMEGA], x[P_A], x[P_B]);
         let x_f = self.flapper(theta);
@@ -368,7 +368,7 @@ impl ValveDynamics<8> for Ehsv {
             };
         }
     }
-    fn flows_t<T: Real>(&self, x: &[T; 8], p: &Ports<T>) -> PortFlows<T> {
+    fn flows<T: Real>(&self, x: &[T; 8], p: &Ports<T>) -> PortFlows<T> {
         // (3.14), (3.15) with both branches: spool A feeds A, spool B drains B for x > 0.
         let (q_a, in_a) = self.spool_flow(x[X_A], p.p_a, true, p);
         let (q_b, in_b) = self.spool_flow(x[X_B], p.p_b, false, p);
@@ -406,12 +406,6 @@ impl ValveModel<8> for Ehsv {
             s.x_max,
             s.x_max * w_s,
         ]
-    }
-    fn rhs(&self, u: f64, p: &Ports, x: &[f64; 8], dx: &mut [f64; 8]) {
-        self.rhs_t(u, p, x, dx);
-    }
-    fn flows(&self, x: &[f64; 8], p: &Ports) -> PortFlows {
-        self.flows_t(x, p)
     }
     fn events(&self, _: f64, _: f64, p: &Ports, x: &[f64; 8], g: &mut dyn FnMut(f64)) {
         let dp = x[P_A] - x[P_B];

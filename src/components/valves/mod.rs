@@ -20,8 +20,8 @@
 //! the four port pressures [`Ports`], it gives
 //! - (a) `M` and its states' magnitudes ([`ValveModel::scale`]) and rest state
 //!   ([`ValveModel::rest`]);
-//! - (b) the derivatives of its own states ([`ValveModel::rhs`]);
-//! - (c) the flows into A and B and out of P ([`ValveModel::flows`]), from which the servo
+//! - (b) the derivatives of its own states ([`ValveDynamics::rhs`]);
+//! - (c) the flows into A and B and out of P ([`ValveDynamics::flows`]), from which the servo
 //!   model's chambers integrate as today;
 //! - (d) its event functions and switching rules at the spool stops and drive edges
 //!   ([`ValveModel::events`], [`ValveModel::settle`], given the time) with the sign convention of
@@ -74,13 +74,13 @@ impl<T: Real> Ports<T> {
 /// runs on f64 in the simulation. Within a mode (a spool stop, a PWM phase) it is smooth.
 pub trait ValveDynamics<const M: usize> {
     /// dx/dt of the valve's own states for command `u` [1] in the current mode.
-    fn rhs_t<T: Real>(&self, u: T, ports: &Ports<T>, x: &[T; M], dx: &mut [T; M]);
+    fn rhs<T: Real>(&self, u: T, ports: &Ports<T>, x: &[T; M], dx: &mut [T; M]);
     /// Flows into A and B and out of P [m³/s].
-    fn flows_t<T: Real>(&self, x: &[T; M], ports: &Ports<T>) -> PortFlows<T>;
+    fn flows<T: Real>(&self, x: &[T; M], ports: &Ports<T>) -> PortFlows<T>;
 }
 
 /// A valve with `M` states of its own and a stop mode (see the module doc).
-pub trait ValveModel<const M: usize> {
+pub trait ValveModel<const M: usize>: ValveDynamics<M> {
     /// The spool-stop mode(s).
     type Mode: Copy + PartialEq + std::fmt::Debug;
     fn mode(&self) -> Self::Mode;
@@ -88,10 +88,6 @@ pub trait ValveModel<const M: usize> {
     fn rest(&self, ports: &Ports) -> [f64; M];
     /// Magnitude of each state, for absolute tolerances.
     fn scale(&self) -> [f64; M];
-    /// dx/dt of the valve's own states for command `u` [1] in the current mode.
-    fn rhs(&self, u: f64, ports: &Ports, x: &[f64; M], dx: &mut [f64; M]);
-    /// Flows into A and B and out of P [m³/s].
-    fn flows(&self, x: &[f64; M], ports: &Ports) -> PortFlows;
     /// Event functions of the current mode at time `t` [s] (≤ 0 while it holds; a PWM drive
     /// switches on the time).
     fn events(&self, t: f64, u: f64, ports: &Ports, x: &[f64; M], g: &mut dyn FnMut(f64));

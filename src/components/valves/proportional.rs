@@ -79,13 +79,13 @@ impl ProportionalValve {
 
 /// Free, the spool is the second-order lag on the reference; on a stop it rests.
 impl ValveDynamics<2> for ProportionalValve {
-    fn rhs_t<T: Real>(&self, u: T, _: &Ports<T>, x: &[T; 2], dx: &mut [T; 2]) {
+    fn rhs<T: Real>(&self, u: T, _: &Ports<T>, x: &[T; 2], dx: &mut [T; 2]) {
         *dx = match self.mode {
             SpoolMode::Free => [x[1], self.spool.acceleration(self.reference(u), x[0], x[1])],
             SpoolMode::AtMax | SpoolMode::AtMin => [T::cst(0.0); 2],
         };
     }
-    fn flows_t<T: Real>(&self, x: &[T; 2], ports: &Ports<T>) -> PortFlows<T> {
+    fn flows<T: Real>(&self, x: &[T; 2], ports: &Ports<T>) -> PortFlows<T> {
         main_stage_flows(&self.stage, x[0], ports)
     }
 }
@@ -101,12 +101,6 @@ impl ValveModel<2> for ProportionalValve {
     }
     fn scale(&self) -> [f64; 2] {
         [self.spool.x_max, self.spool.x_max * self.spool.omega]
-    }
-    fn rhs(&self, u: f64, ports: &Ports, x: &[f64; 2], dx: &mut [f64; 2]) {
-        self.rhs_t(u, ports, x, dx);
-    }
-    fn flows(&self, x: &[f64; 2], ports: &Ports) -> PortFlows {
-        self.flows_t(x, ports)
     }
     fn events(&self, _: f64, u: f64, _: &Ports, x: &[f64; 2], g: &mut dyn FnMut(f64)) {
         self.spool

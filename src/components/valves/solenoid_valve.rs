@@ -316,7 +316,7 @@ pub(super) fn sqrt_cusp<T: Real>(r: T) -> T {
 
 /// The coils' RL circuits always; the spool's force balance while free, at rest on a stop.
 impl ValveDynamics<4> for SolenoidValve {
-    fn rhs_t<T: Real>(&self, u: T, p: &Ports<T>, x: &[T; 4], dx: &mut [T; 4]) {
+    fn rhs<T: Real>(&self, u: T, p: &Ports<T>, x: &[T; 4], dx: &mut [T; 4]) {
         let (v1, v2) = self.voltages(u);
         dx[0] = self.solenoid.current_rate(v1, x[0]);
         dx[1] = self.solenoid.current_rate(v2, x[1]);
@@ -325,7 +325,7 @@ impl ValveDynamics<4> for SolenoidValve {
             SpoolMode::AtMax | SpoolMode::AtMin => (T::cst(0.0), T::cst(0.0)),
         };
     }
-    fn flows_t<T: Real>(&self, x: &[T; 4], p: &Ports<T>) -> PortFlows<T> {
+    fn flows<T: Real>(&self, x: &[T; 4], p: &Ports<T>) -> PortFlows<T> {
         main_stage_flows(&self.stage, x[2], p)
     }
 }
@@ -343,12 +343,6 @@ impl ValveModel<4> for SolenoidValve {
         let i = self.v_max / self.solenoid.r_coil;
         let omega = (self.k_s / self.mass).sqrt();
         [i, i, self.x_max, self.x_max * omega]
-    }
-    fn rhs(&self, u: f64, p: &Ports, x: &[f64; 4], dx: &mut [f64; 4]) {
-        self.rhs_t(u, p, x, dx);
-    }
-    fn flows(&self, x: &[f64; 4], p: &Ports) -> PortFlows {
-        self.flows_t(x, p)
     }
     fn events(&self, _: f64, _: f64, p: &Ports, x: &[f64; 4], g: &mut dyn FnMut(f64)) {
         let force_at = |x_s: f64| self.net_force(x[0], x[1], x_s, 0.0, p);

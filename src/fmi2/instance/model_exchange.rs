@@ -19,11 +19,6 @@ pub struct EventInfo {
     pub next_event_time: f64,
 }
 
-/// Step of the central difference quotient of fmi2GetDirectionalDerivative, relative to the
-/// scale of each known: about ε^(1/3), which balances its O(h²) truncation error against
-/// rounding (both near 1e-10 relative for a smooth right-hand side).
-pub const DIRECTIONAL_STEP: f64 = 6e-6;
-
 /// What a directional-derivative seed may be: a state (by position) or an input (by VR).
 #[derive(Clone, Copy)]
 enum Known {
@@ -254,10 +249,9 @@ impl<M: Model> Instance<M> {
     }
 
     /// fmi2GetDirectionalDerivative: d(unknowns) = J · d(knowns) with unknowns among the state
-    /// derivatives and outputs, knowns among the states and inputs, in the current modes. A
-    /// central difference along the seed direction (two evaluations of the model, whatever
-    /// the number of knowns), with the step [`DIRECTIONAL_STEP`] relative to the knowns'
-    /// scales: the state nominals, the inputs' magnitudes (1 for an input at 0).
+    /// derivatives and outputs, knowns among the states and inputs, in the current modes: one
+    /// evaluation of the model on dual numbers moving along the seed (forward-mode automatic
+    /// differentiation), whatever the number of knowns.
     pub fn get_directional_derivative(
         &mut self,
         unknowns: &[u32],
@@ -294,56 +288,20 @@ impl<M: Model> Instance<M> {
             ));
         }
         let n = M::STATES.len();
-        let reals = self.reals.clone();
-        let rates = self.input_rates.clone();
+        let (mut dx, mut d_reals) = (vec![0.0; n], vec![0.0; M::VARIABLES.len()]);
+        for &(k, dv) in &seeds {
+            // A known listed twice moves with the sum of its seeds (J is linear).
+            match k {
+                Known::State(i) => dx[i] += dv,
+                Known::Input(vr) => d_reals[vr] += dv,
+            }
+        }
         let result = self.evaluate(f, |m| {
-            let (mut x0, mut nominal) = (vec![0.0; n], vec![0.0; n]);
-            m.continuous_states(&mut x0);
-            m.state_nominals(&mut nominal);
-            let scale = |k: Known| match k {
-                Known::State(i) => nominal[i].max(x0[i].abs()),
-                Known::Input(vr) if reals[vr] != 0.0 => reals[vr].abs(),
-                Known::Input(_) => 1.0,
-            };
-            let reach = seeds
-                .iter()
-                .map(|&(k, dv)| dv.abs() / scale(k))
-                .fold(0.0, f64::max);
-            if reach == 0.0 {
-                dv_unknown.iter_mut().for_each(|d| *d = 0.0);
-                return;
+            let mut all = vec![0.0; M::VARIABLES.len()];
+            m.directional_derivative(&dx, &d_reals, &mut all);
+            for (o, &vr) in dv_unknown.iter_mut().zip(unknowns) {
+                *o = all[vr as usize];
             }
-            let h = DIRECTIONAL_STEP / reach;
-            let mut values = reals.clone();
-            let mut dx = vec![0.0; n];
-            let mut at = |m: &mut M, signed_h: f64, out: &mut [f64]| {
-                let (mut x, mut r) = (x0.clone(), reals.clone());
-                for &(k, dv) in &seeds {
-                    match k {
-                        Known::State(i) => x[i] += signed_h * dv,
-                        Known::Input(vr) => r[vr] += signed_h * dv,
-                    }
-                }
-                m.set_inputs(&r, &rates);
-                m.set_continuous_states(&x);
-                m.state_derivatives(&mut dx);
-                m.outputs(&mut values);
-                for (o, &vr) in out.iter_mut().zip(unknowns) {
-                    *o = match M::STATES.iter().position(|s| s.der_vr == vr) {
-                        Some(i) => dx[i],
-                        None => values[vr as usize],
-                    };
-                }
-            };
-            let mut minus = vec![0.0; unknowns.len()];
-            at(m, h, dv_unknown);
-            at(m, -h, &mut minus);
-            for (d, lo) in dv_unknown.iter_mut().zip(&minus) {
-                *d = (*d - lo) / (2.0 * h);
-            }
-            // Back to the master's point, bit for bit.
-            m.set_inputs(&reals, &rates);
-            m.set_continuous_states(&x0);
         });
         if let Err(s) = result {
             return s;

@@ -344,7 +344,7 @@ impl Default for PilotOperatedValve {
 }
 
 impl ValveDynamics<13> for PilotOperatedValve {
-    fn rhs_t<T: Real>(&self, u: T, p: &Ports<T>, x: &[T; 13], dx: &mut [T; 13]) {
+    fn rhs<T: Real>(&self, u: T, p: &Ports<T>, x: &[T; 13], dx: &mut [T; 13]) {
         let (a, b) = self.drives(x);
         let zero = T::cst(0.0);
         let (mut da, mut db) = ([zero; 2], [zero; 2]);
@@ -377,7 +377,7 @@ impl ValveDynamics<13> for PilotOperatedValve {
         dx[E_IA] = self.duty(dem_a, i_a, x[E_IA]).1;
         dx[E_IB] = self.duty(dem_b, i_b, x[E_IB]).1;
     }
-    fn flows_t<T: Real>(&self, x: &[T; 13], p: &Ports<T>) -> PortFlows<T> {
+    fn flows<T: Real>(&self, x: &[T; 13], p: &Ports<T>) -> PortFlows<T> {
         main_stage_flows(&self.main.stage, x[X_M], p)
     }
 }
@@ -397,12 +397,6 @@ impl ValveModel<13> for PilotOperatedValve {
         [
             0.1, 0.1, 0.1, 0.1, xp, 0.1, 1e5, 1e5, xm, 0.1, 1e-4, 1e-3, 1e-3,
         ]
-    }
-    fn rhs(&self, u: f64, p: &Ports, x: &[f64; 13], dx: &mut [f64; 13]) {
-        self.rhs_t(u, p, x, dx);
-    }
-    fn flows(&self, x: &[f64; 13], p: &Ports) -> PortFlows {
-        self.flows_t(x, p)
     }
     fn events(&self, t: f64, u: f64, p: &Ports, x: &[f64; 13], g: &mut dyn FnMut(f64)) {
         let (a, b) = self.drives(x);
@@ -501,8 +495,8 @@ mod tests {
     fn eval_dual(v: &PilotOperatedValve, inp: &[f64; N_IN]) -> [Dual<N_IN>; N_OUT] {
         let (u, p, x) = unpack(&std::array::from_fn(|k| Dual::seed(inp[k], k)));
         let mut dx = [Dual::cst(0.0); 13];
-        v.rhs_t(u, &p, &x, &mut dx);
-        pack(dx, v.flows_t(&x, &p))
+        v.rhs(u, &p, &x, &mut dx);
+        pack(dx, v.flows(&x, &p))
     }
 
     /// Sets the integrators so that the position PID asks for `i_raw` [A] and the current PIs
