@@ -63,12 +63,41 @@ impl Fluid {
         s.chain_with(p, || -self.effective_bulk_modulus(p))
     }
 
-    /// The root of ϑ(p) = e^s [Pa], by Newton on ln p kept inside a bracket (ϑ decreases
-    /// monotonically from +∞ at p → 0).
+    /// The root of ϑ(p) = e^s [Pa]. Where the air is a small correction (the liquid branch,
+    /// almost every call) Newton on p from the liquid's own root converges in two or three
+    /// steps; elsewhere, and should it not, the bracketed Newton on ln p.
     fn solve_pressure(&self, s: f64) -> f64 {
         let (eps, p0, beta) = (self.air_fraction, P_AIR_REF_PA, self.beta);
         let target = s.exp_m1(); // ϑ − 1
         let ln_liquid = (-eps).ln_1p();
+        let p_liq = p0 + beta * (ln_liquid - s); // the liquid alone: ln ϑ_l(p) = s
+        let air = eps * p0;
+        if p_liq > 0.0 && air < 1e-3 * p_liq * (1.0 + target) {
+            // ϑ(p) − e^s is convex and decreasing in p: from the first-order start the
+            // iterates approach the root monotonically after at most one overshoot.
+            let mut p = p_liq + air * beta / (p_liq * (1.0 + target));
+            for _ in 0..8 {
+                let l_m1 = (ln_liquid - (p - p0) / beta).exp_m1();
+                let f = l_m1 + air / p - target;
+                let df = -(1.0 + l_m1) / beta - air / (p * p);
+                let step = f / df;
+                // Quadratic convergence: after a step below 1e-12·p what remains is ~1e-24·p.
+                if step.abs() <= 1e-12 * p {
+                    return p - step;
+                }
+                p -= step;
+                if p.is_nan() || p <= 0.0 {
+                    break;
+                }
+            }
+        }
+        self.solve_pressure_bracketed(s, target, ln_liquid)
+    }
+
+    /// The root of ϑ(p) = e^s [Pa] by Newton on ln p kept inside a bracket (ϑ decreases
+    /// monotonically from +∞ at p → 0): robust down to the cavitation floor.
+    fn solve_pressure_bracketed(&self, s: f64, target: f64, ln_liquid: f64) -> f64 {
+        let (eps, p0, beta) = (self.air_fraction, P_AIR_REF_PA, self.beta);
         let liquid_max = (ln_liquid + p0 / beta).exp_m1(); // ϑ_liquid − 1 at p = 0
         let air = eps * p0;
         // Bracket [lo, hi] in q = ln p with F(lo) > 0 > F(hi), F(q) = ϑ(e^q) − e^s.
@@ -158,6 +187,25 @@ mod tests {
                     (f.pressure(s0), -f.effective_bulk_modulus(d.re))
                 );
                 assert!((d.eps[0] / dpds - 1.0).abs() < 1e-4, "eps {eps} p {p}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_liquid_newton_agrees_with_the_bracketed_solve() {
+        for eps in [1e-12, 1e-7, 1e-5, 1e-3] {
+            let f = Fluid {
+                beta: 1e9,
+                air_fraction: eps,
+            };
+            for p in [2e3, 1e4, 1e5, 2e6, 2e7, 9e7, 4e8] {
+                let s = f.log_volume(p);
+                let bracketed = f.solve_pressure_bracketed(s, s.exp_m1(), (-eps).ln_1p());
+                let fast = f.solve_pressure(s);
+                assert!(
+                    (fast / bracketed - 1.0).abs() < 4e-15,
+                    "eps {eps} p {p}: {fast} vs {bracketed}"
+                );
             }
         }
     }
