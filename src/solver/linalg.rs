@@ -1,24 +1,44 @@
 //! Dense LU with partial pivoting for the small Newton matrices of the integrator.
 
-/// LU factors of the leading n×n block of an N×N array, in place, with the row permutation.
+/// A scratch N×N matrix whose leading n×n block the caller writes and [`Lu::factor`] then
+/// overwrites with its LU factors, in place: no per-step zeroing or copying of the whole array.
+#[derive(Clone, Debug)]
 pub struct Lu<const N: usize> {
-    a: [[f64; N]; N],
+    /// The matrix to factor (leading n×n block only), then its factors; entries outside the
+    /// block are never read.
+    pub a: [[f64; N]; N],
     perm: [usize; N],
     n: usize,
 }
 
 impl<const N: usize> Lu<N> {
-    /// Factors the leading n×n block of `a` (n ≤ N; the integrator packs the moving states
-    /// there); `None` when it is singular to working precision or not finite.
-    pub fn factor(mut a: [[f64; N]; N], n: usize) -> Option<Self> {
-        let mut perm = [0; N];
+    pub fn new() -> Self {
+        Lu {
+            a: [[0.0; N]; N],
+            perm: [0; N],
+            n: 0,
+        }
+    }
+
+    /// Factors the leading n×n block of `a` in place (n ≤ N; the integrator packs the moving
+    /// states there); false when it is singular to working precision or not finite, and the
+    /// block then holds no usable factors.
+    pub fn factor(&mut self, n: usize) -> bool {
+        let a = &mut self.a;
+        self.n = n;
         for k in 0..n {
-            let p = (k..n).max_by(|&i, &j| a[i][k].abs().total_cmp(&a[j][k].abs()))?;
+            let p = (k..n)
+                .max_by(|&i, &j| a[i][k].abs().total_cmp(&a[j][k].abs()))
+                .expect("k < n: a non-empty range");
             if a[p][k] == 0.0 || !a[p][k].is_finite() {
-                return None;
+                return false;
             }
-            a.swap(k, p);
-            perm[k] = p;
+            // Only the block is swapped: the rest of the rows is stale scratch.
+            if p != k {
+                let (top, bottom) = a.split_at_mut(p);
+                top[k][..n].swap_with_slice(&mut bottom[0][..n]);
+            }
+            self.perm[k] = p;
             let (top, bottom) = a.split_at_mut(k + 1);
             let pivot_row = &top[k];
             for row in &mut bottom[..n - k - 1] {
@@ -29,10 +49,11 @@ impl<const N: usize> Lu<N> {
                 }
             }
         }
-        Some(Lu { a, perm, n })
+        true
     }
 
-    /// Solves A x = b in place for the leading n entries of b.
+    /// Solves A x = b in place for the leading n entries of b, with the factors of the last
+    /// successful [`Lu::factor`].
     pub fn solve(&self, b: &mut [f64; N]) {
         let n = self.n;
         for k in 0..n {
@@ -64,16 +85,23 @@ mod tests {
         for i in 0..3 {
             b[i] = (0..3).map(|j| a[i][j] * x[j]).sum();
         }
-        Lu::factor(a, 3).expect("regular").solve(&mut b);
+        let mut lu = Lu::new();
+        lu.a = a;
+        assert!(lu.factor(3), "regular");
+        lu.solve(&mut b);
         for i in 0..3 {
             assert!((b[i] - x[i]).abs() < 1e-12);
         }
-        assert!(Lu::factor([[1.0, 2.0], [2.0, 4.0]], 2).is_none());
-        // The leading block only: the rest of the array is ignored.
+        let mut singular = Lu::new();
+        singular.a = [[1.0, 2.0], [2.0, 4.0]];
+        assert!(!singular.factor(2));
+        // The leading block only: the rest of the array (stale scratch) is ignored.
+        let mut block = Lu::new();
+        block.a = [[2.0, 7.0], [7.0, f64::NAN]];
+        assert!(block.factor(1), "regular");
         let mut c = [4.0, 9.0];
-        Lu::factor([[2.0, 7.0], [7.0, f64::NAN]], 1)
-            .expect("regular")
-            .solve(&mut c);
+        block.solve(&mut c);
         assert_eq!(c, [2.0, 9.0]);
+        assert_eq!(block.a[0][1], 7.0);
     }
 }

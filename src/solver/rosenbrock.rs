@@ -55,11 +55,11 @@ const GAMMA_SUM: [f64; 4] = [
     GAMMA + GAMMA_IJ[3][0] + GAMMA_IJ[3][1] + GAMMA_IJ[3][2],
 ];
 
-/// The linearisation a step is taken with: time, f(t, x), ∂f/∂x and ∂f/∂t (if t appears).
+/// The linearisation a step is taken with: time, f(t, x) and ∂f/∂t (if t appears); ∂f/∂x is
+/// the solver's `jac`, read in place.
 struct Linearization<const N: usize> {
     t: f64,
     f0: [f64; N],
-    jac: [[f64; N]; N],
     f_t: Option<[f64; N]>,
 }
 
@@ -93,6 +93,9 @@ pub struct Rosenbrock<const N: usize> {
     pub max_steps: u64,
     pub max_steps_per_second: f64,
     pub stats: Stats,
+    /// Scratch for the Newton matrix and its factors, rewritten over the active block by every
+    /// step attempt before it is read: not FMU state, so neither saved nor restored.
+    lu: Lu<N>,
 }
 
 /// How an integration ended short of its target.
@@ -112,11 +115,12 @@ impl<const N: usize> Rosenbrock<N> {
             max_steps: 50_000,
             max_steps_per_second: 5e5,
             stats: Stats::default(),
+            lu: Lu::new(),
         }
     }
 
-    /// The system's own Jacobian at (t, x), or a finite-difference one (f0 = f(t, x)) over
-    /// the active states.
+    /// Writes into `self.jac` the system's own Jacobian at (t, x), or a finite-difference one
+    /// (f0 = f(t, x)) over the active states.
     fn jacobian<S: HybridSystem<N>>(
         &mut self,
         sys: &S,
@@ -124,11 +128,13 @@ impl<const N: usize> Rosenbrock<N> {
         x: &[f64; N],
         f0: &[f64; N],
         scale: &[f64; N],
-    ) -> [[f64; N]; N] {
-        let mut jac = [[0.0; N]; N];
+    ) {
+        // Zeroed once per Jacobian, as the hook's contract says: only the active columns are
+        // written, and the FMU state stores the whole array.
+        self.jac.as_flattened_mut().fill(0.0);
         self.stats.jacobians += 1;
-        if sys.jacobian(t, x, &mut jac) {
-            return jac;
+        if sys.jacobian(t, x, &mut self.jac) {
+            return;
         }
         let mut xp = *x;
         let mut fp = [0.0; N];
@@ -138,12 +144,11 @@ impl<const N: usize> Rosenbrock<N> {
             xp[j] = x[j] + d;
             sys.rhs(t, &xp, &mut fp);
             for i in 0..N {
-                jac[i][j] = (fp[i] - f0[i]) / d;
+                self.jac[i][j] = (fp[i] - f0[i]) / d;
             }
             xp[j] = x[j];
         }
         self.stats.rhs_evals += active.iter().filter(|a| **a).count() as u64;
-        jac
     }
 
     /// ∂f/∂t at (t, x) by a forward difference, when f depends on t.
@@ -167,8 +172,8 @@ impl<const N: usize> Rosenbrock<N> {
         })
     }
 
-    /// One step of size h from x with linearisation `lin`; returns the new state and the
-    /// scaled error norm, or None when the Newton matrix is singular.
+    /// One step of size h from x with linearisation `lin` and Jacobian `self.jac`; returns the
+    /// new state and the scaled error norm, or None when the Newton matrix is singular.
     fn step<S: HybridSystem<N>>(
         &mut self,
         sys: &S,
@@ -177,7 +182,7 @@ impl<const N: usize> Rosenbrock<N> {
         h: f64,
         scale: &[f64; N],
     ) -> Option<([f64; N], f64)> {
-        let jac = &lin.jac;
+        let jac = &self.jac;
         // Only the moving states enter the Newton matrix: the others have zero rows in J and
         // zero increments, so W is packed to its active block.
         let active = sys.active();
@@ -189,14 +194,18 @@ impl<const N: usize> Rosenbrock<N> {
                 na += 1;
             }
         }
-        let mut w = [[0.0; N]; N];
+        // W is written over its active block only, into the scratch, and factored there.
+        let w = &mut self.lu.a;
         for r in 0..na {
             for c in 0..na {
                 w[r][c] = -h * GAMMA * jac[idx[r]][idx[c]];
             }
             w[r][r] += 1.0;
         }
-        let lu = Lu::factor(w, na)?;
+        if !self.lu.factor(na) {
+            return None;
+        }
+        let lu = &self.lu;
         let mut k = [[0.0; N]; 4];
         for s in 0..4 {
             let mut rhs = [0.0; N];
@@ -289,18 +298,13 @@ impl<const N: usize> Rosenbrock<N> {
             }
             let mut fresh = self.jac_age == 0 || self.jac_age >= MAX_JACOBIAN_AGE;
             if fresh {
-                self.jac = self.jacobian(sys, *t, x, &f0, &scale);
+                self.jacobian(sys, *t, x, &f0, &scale);
                 self.jac_age = 1;
             } else {
                 self.jac_age += 1;
             }
             let f_t = self.time_derivative(sys, *t, x, &f0);
-            let mut lin = Linearization {
-                t: *t,
-                f0,
-                jac: self.jac,
-                f_t,
-            };
+            let lin = Linearization { t: *t, f0, f_t };
             // The last rejected step size: a retry is always smaller (snapping to the end of
             // the step could otherwise restore the size just rejected, forever).
             let mut rejected_h = f64::INFINITY;
@@ -329,9 +333,8 @@ impl<const N: usize> Rosenbrock<N> {
                 if !fresh && ok.is_none_or(|(_, e)| e > 1.0) {
                     // Retry the same step with a fresh Jacobian before shrinking it.
                     self.stats.rejected += 1;
-                    self.jac = self.jacobian(sys, *t, x, &lin.f0, &scale);
+                    self.jacobian(sys, *t, x, &lin.f0, &scale);
                     self.jac_age = 1;
-                    lin.jac = self.jac;
                     fresh = true;
                     continue;
                 }
