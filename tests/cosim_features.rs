@@ -187,3 +187,72 @@ fn an_imposed_rest_is_held_by_static_friction_and_a_stop_takes_the_velocity() {
     m.set("v_in", 0.1);
     assert_eq!((m.get("y"), m.get("v")), (0.3, 0.0));
 }
+
+#[test]
+fn a_system_at_rest_skips_its_steps_and_wakes_on_an_input() {
+    // The default experiment ends held at the extended stop: after a while a communication
+    // step moves no state by more than 1e-9 of its tolerance, and the identical steps after
+    // it are skipped, but one in 1,000 which re-checks the rest.
+    let mut s = Sim::new(&[], 1e-6);
+    s.run(5.0, 1e-3, |_| {});
+    let m = s.inst.model().expect("initialized");
+    let (x_rest, steps) = (m.x, m.stats().steps);
+    let scale = servo_cylinder::solver::HybridSystem::scale(&m.sys);
+    let atol = |i: usize, x: &[f64]| 1e-6 * (scale[i] + x[i].abs());
+    // Skipping is sound only where the state would not move: every derivative is far below
+    // what one second could make visible at the tolerance (atol = rtol · scale).
+    let dx = m.derivatives();
+    for i in 0..dx.len() {
+        assert!(
+            dx[i].abs() * 1.0 < 1e-6 * 1e-6 * scale[i],
+            "state {i}: dx = {:e}",
+            dx[i]
+        );
+    }
+    let y = s.get("y");
+    s.run(6.0, 1e-3, |_| {});
+    let m = s.inst.model().expect("initialized");
+    for i in 0..x_rest.len() {
+        assert!(
+            (m.x[i] - x_rest[i]).abs() <= 1e-6 * atol(i, &x_rest),
+            "state {i}"
+        );
+    }
+    let taken = m.stats().steps - steps;
+    assert!(
+        taken <= 3,
+        "1,000 steps at rest took {taken} internal steps"
+    );
+    assert_eq!(s.get("y"), y);
+    assert_eq!(s.inst.last_successful_time(), 6.0);
+    // An FMU state taken at rest restores to the same skipping run, bit for bit.
+    let blob = s.inst.save_state();
+    s.run(6.5, 1e-3, |_| {});
+    let after: Vec<f64> = ["y", "p_A", "p_B", "x_v"]
+        .iter()
+        .map(|n| s.get(n))
+        .collect();
+    assert_eq!(s.inst.restore_state(&blob), Ok(()));
+    s.t = 6.0;
+    s.run(6.5, 1e-3, |_| {});
+    let again: Vec<f64> = ["y", "p_A", "p_B", "x_v"]
+        .iter()
+        .map(|n| s.get(n))
+        .collect();
+    assert_eq!(after, again);
+    // A new command wakes it: the spool moves, steps are taken again.
+    let resting = s.stats().steps;
+    s.set("u", -0.5);
+    s.run(6.6, 1e-3, |_| {});
+    assert!(s.stats().steps > resting + 100, "{:?}", s.stats());
+    assert!(
+        s.get("x_v") < 0.0 && s.get("y") < y - 1e-3,
+        "the piston retracts"
+    );
+    // A different step length is not a repetition either.
+    let mut t = Sim::new(&[], 1e-6);
+    t.run(5.0, 1e-3, |_| {});
+    let before = t.stats().steps;
+    assert_eq!(t.inst.do_step(5.0, 2e-3), Status::Ok);
+    assert!(t.stats().steps > before);
+}

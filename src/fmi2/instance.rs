@@ -710,7 +710,9 @@ impl<M: Model> Instance<M> {
             t_end,
             if want_events { Some(&mut sink) } else { None },
         );
-        model.outputs(&mut self.reals);
+        if self.outputs_stale || !model.outputs_unchanged() {
+            model.outputs(&mut self.reals);
+        }
         self.outputs_stale = false;
         let reached = model.time();
         for l in &lines {
@@ -938,6 +940,9 @@ mod tests {
         fn set_continuous_states(&mut self, _: &[f64]) {}
         fn state_derivatives(&self, _: &mut [f64]) {}
         fn directional_derivative(&self, _: &[f64], _: &[f64], _: &mut [f64]) {}
+        fn outputs_unchanged(&self) -> bool {
+            false
+        }
         fn event_indicators(&self, _: &mut [f64]) {}
         fn state_nominals(&self, _: &mut [f64]) {}
         fn update_discrete_states(&mut self, _: EventSink) -> bool {

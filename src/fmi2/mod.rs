@@ -243,6 +243,9 @@ pub trait Model: Sized + Send + 'static {
         t_end: f64,
         event: EventSink,
     ) -> Result<(), StepFailure>;
+    /// True when the last `do_step` changed nothing the outputs depend on (it found the
+    /// system at rest and skipped the integration), so the outputs computed before still hold.
+    fn outputs_unchanged(&self) -> bool;
     // Model exchange: the master integrates the states; the model's modes stay frozen between
     // events, so within continuous time the derivatives are smooth functions of (t, x).
     /// Sets the model time [s] (fmi2SetTime); finite, checked by the caller.

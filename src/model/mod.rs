@@ -50,7 +50,7 @@ pub const JACOBIAN_LANES: usize = 12;
 const EVENT_LOOKAHEAD_S: f64 = 1e-9;
 
 /// Input values at one instant (on f64, or on dual numbers moving with input seeds).
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Inputs<T = f64> {
     /// Valve command [1].
     pub u: T,
@@ -77,6 +77,25 @@ impl Inputs {
             y_ref: g(vr::Y_REF),
             y_in: g(vr::Y_IN),
             v_in: g(vr::V_IN),
+        }
+    }
+
+    /// The values in value-reference order (u, F_ext, p_S, p_T, y_ref, y_in, v_in).
+    fn to_array(self) -> [f64; 7] {
+        [
+            self.u, self.f_ext, self.p_s, self.p_t, self.y_ref, self.y_in, self.v_in,
+        ]
+    }
+
+    fn from_array([u, f_ext, p_s, p_t, y_ref, y_in, v_in]: [f64; 7]) -> Self {
+        Inputs {
+            u,
+            f_ext,
+            p_s,
+            p_t,
+            y_ref,
+            y_in,
+            v_in,
         }
     }
 
@@ -339,6 +358,14 @@ impl Dynamics {
                 p.relief.flow(x[X_REL], pt.p_sup, p_t),
             ),
         }
+    }
+
+    /// True when the right-hand side depends on neither the time nor moving inputs: no input
+    /// rates, no imposed motion in progress, no switching PWM drive (its edges are events of
+    /// the time).
+    fn autonomous(&self) -> bool {
+        let pwm = matches!(&self.valve, Valve::PilotOperated(v) if !v.drive_a.averaged);
+        !self.inputs.moving() && !pwm
     }
 
     /// Which states move in this configuration; the others are constants of the run.
@@ -729,6 +756,39 @@ pub struct ServoCylinder {
     /// Model exchange: the state scales of this run's parameters, fixed at initialization so
     /// that an input change (p_S) never changes them.
     nominals: [f64; N_STATES],
+    /// The last communication step, if it left every state as it was (the system at rest).
+    rest: Option<Rest>,
+    /// The last communication step was skipped as a repetition of `rest`.
+    skipped: bool,
+}
+
+/// A communication step that changed nothing: nothing switched and no state moved by more
+/// than [`REST_FRACTION`] of its absolute tolerance. The next step of the same length with the
+/// same inputs integrates the same problem of an autonomous system from the same state, so it
+/// would move the state as little: it is skipped, and a system at rest costs a comparison
+/// instead of an integration. Every [`REST_SKIPS`] skipped steps one is integrated again, which
+/// re-checks the rest; the drift neglected meanwhile is below REST_FRACTION · REST_SKIPS =
+/// 1e-6 of the absolute tolerance.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Rest {
+    /// Its length [s].
+    h: f64,
+    inputs: Inputs,
+    /// Steps skipped since it was integrated.
+    skipped: u32,
+}
+
+/// Largest move of a state over a step at rest, in units of its absolute tolerance rtol·scale.
+const REST_FRACTION: f64 = 1e-9;
+/// Steps skipped at rest before one is integrated again.
+const REST_SKIPS: u32 = 1000;
+
+impl Rest {
+    /// A step of length `h` [s] with `inputs` repeats this one (the length to 1e-9: t_end − t
+    /// of equal steps differs in its last bits).
+    fn repeated_by(&self, h: f64, inputs: &Inputs) -> bool {
+        (h - self.h).abs() <= 1e-9 * self.h && *inputs == self.inputs && self.skipped < REST_SKIPS
+    }
 }
 
 impl ServoCylinder {
@@ -883,6 +943,8 @@ impl Model for ServoCylinder {
             x,
             t: start_time,
             solver: Rosenbrock::new(tolerance),
+            rest: None,
+            skipped: false,
         })
     }
 
@@ -921,6 +983,16 @@ impl Model for ServoCylinder {
         mut event: EventSink,
     ) -> Result<(), StepFailure> {
         self.set_inputs(reals, input_rates);
+        let h = t_end - self.t;
+        let inputs = self.sys.inputs.value;
+        let autonomous = self.sys.autonomous();
+        self.skipped = autonomous && self.rest.is_some_and(|r| r.repeated_by(h, &inputs));
+        if let (true, Some(r)) = (self.skipped, self.rest.as_mut()) {
+            r.skipped += 1;
+            self.t = t_end;
+            return Ok(());
+        }
+        let (x0, events0) = (self.x, self.solver.stats.events);
         let result = self
             .solver
             .integrate(&mut self.sys, &mut self.t, &mut self.x, t_end, &mut event)
@@ -930,11 +1002,27 @@ impl Model for ServoCylinder {
             let pt = self.sys.point(self.t, &self.x);
             (self.x[Y], self.x[V]) = (pt.y, pt.v);
         }
+        let rtol = self.solver.rtol;
+        let still = (0..N_STATES).all(|i| {
+            let atol = rtol * (self.nominals[i] + x0[i].abs());
+            (self.x[i] - x0[i]).abs() <= REST_FRACTION * atol
+        });
+        let at_rest = result.is_ok() && autonomous && still && self.solver.stats.events == events0;
+        self.rest = at_rest.then_some(Rest {
+            h,
+            inputs,
+            skipped: 0,
+        });
         result
+    }
+
+    fn outputs_unchanged(&self) -> bool {
+        self.skipped
     }
 
     fn set_time(&mut self, t: f64) {
         self.t = t;
+        self.rest = None;
     }
 
     fn continuous_states(&self, x: &mut [f64]) {
@@ -943,6 +1031,7 @@ impl Model for ServoCylinder {
 
     fn set_continuous_states(&mut self, x: &[f64]) {
         self.x.copy_from_slice(x);
+        self.rest = None;
         if self.sys.p.motion_input {
             // The piston follows the imposed motion whatever the master integrated.
             let pt = self.sys.point(self.t, &self.x);
@@ -969,6 +1058,7 @@ impl Model for ServoCylinder {
     }
 
     fn update_discrete_states(&mut self, event: EventSink) -> bool {
+        self.rest = None;
         let before = self.x;
         let mut switch = self.sys.settle(self.t, &mut self.x);
         if switch.is_none() {
@@ -1011,6 +1101,17 @@ impl Model for ServoCylinder {
         let zero = [[0.0; N_STATES]; N_STATES];
         let jac = if jac_ok { &self.solver.jac } else { &zero };
         jac.iter().for_each(|row| w.f64s(row));
+        // The rest memo, so that a restored run skips (or integrates) exactly the steps the
+        // original does.
+        match &self.rest {
+            Some(r) => {
+                w.u8(1);
+                w.f64(r.h);
+                w.f64s(&r.inputs.to_array());
+                w.u32(r.skipped);
+            }
+            None => w.u8(0),
+        }
     }
 
     fn restore(&mut self, r: &mut Reader) -> Result<(), String> {
@@ -1031,6 +1132,23 @@ impl Model for ServoCylinder {
             }
             row.copy_from_slice(&v);
         }
+        let rest = match r.u8()? {
+            0 => None,
+            1 => {
+                let h = r.finite("rest step length")?;
+                let v = r.f64s(7)?;
+                if v.iter().any(|x| !x.is_finite()) || h <= 0.0 {
+                    return Err("state blob holds a corrupt rest memo".into());
+                }
+                let a: [f64; 7] = v.try_into().map_err(|_| "state blob: rest memo length")?;
+                Some(Rest {
+                    h,
+                    inputs: Inputs::from_array(a),
+                    skipped: r.u32()?.min(REST_SKIPS),
+                })
+            }
+            _ => return Err("state blob holds an unknown rest flag".into()),
+        };
         let x: [f64; N_STATES] = xs
             .try_into()
             .map_err(|_| "state blob: state vector length")?;
@@ -1052,6 +1170,7 @@ impl Model for ServoCylinder {
         self.solver.h = h;
         self.solver.jac = jac;
         self.solver.jac_age = jac_age;
+        (self.rest, self.skipped) = (rest, false);
         Ok(())
     }
 }
