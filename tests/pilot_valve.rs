@@ -72,6 +72,12 @@ fn c34_output_duty_drifts_by_the_shut_off_delay() {
     assert!((pwm.duty_out(1e-9) - 0.052).abs() < 1e-8);
     assert_eq!(pwm.duty_out(0.948 + 1e-9), 1.0);
     assert!(pwm.duty_out(0.947) < 1.0);
+    // The averaged drive's mean duty is continuous: the delay's jump at 0 is spread over
+    // (0, 0.052) and meets (5) there.
+    assert_eq!(pwm.averaged_duty_out(0.0), 0.0);
+    assert!((pwm.averaged_duty_out(0.026) - 0.052).abs() < 1e-12);
+    assert!((pwm.averaged_duty_out(0.052 - 1e-12) - pwm.duty_out(0.052)).abs() < 1e-11);
+    assert_eq!(pwm.averaged_duty_out(0.55), pwm.duty_out(0.55));
     // Through the integrator: the high time of each period is D_out·T to 1e-6 of T.
     let mut sys = Drive(PwmSolenoid::new(pwm, SolenoidFit::default(), 0.55));
     let mut solver = Rosenbrock::new(1e-8);

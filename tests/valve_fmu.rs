@@ -316,3 +316,19 @@ fn a_variant_guid_presets_its_valve_model() {
     assert_eq!(inst.get_integer(&[valve_model], &mut k), Status::Ok);
     assert_eq!(k[0], IDEAL_SERVO);
 }
+
+#[test]
+fn the_averaged_pilot_drive_at_a_tight_tolerance_does_not_chatter_at_zero_duty() {
+    // The averaged drive's mean voltage jumped by t_d·f_p (5.2 % of the duty) where a current
+    // PI's duty crossed 0; settling there, the integrator chattered on the jump (steps of
+    // 5e-8 s) until the step budget ran out at t = 0.041 s at rtol 1e-8.
+    let mut s = Sim::with_modes(
+        &[("valve.model", PILOT_OPERATED), ("valve.pilot.drive", 2)],
+        &[],
+        1e-8,
+    );
+    s.run(0.1, 1e-3, |_| {});
+    let st = s.stats();
+    println!("averaged drive, rtol 1e-8, 0.1 s: {st:?}");
+    assert!(st.steps < 20_000 && st.rejected < 5_000, "{st:?}");
+}

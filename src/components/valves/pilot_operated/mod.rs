@@ -51,6 +51,20 @@ impl Pwm {
             (d_c + self.t_d * self.f_p).min(T::cst(1.0))
         }
     }
+    /// The mean output duty of the averaged drive [1]: (5), but with the jump of t_d·f_p at
+    /// d_c = 0 spread over 0 < d_c < t_d·f_p (D = 2 d_c there), as a PWM alternating between
+    /// periods without and with a shortest pulse averages. Continuous, so a current PI that
+    /// settles at zero duty does not chatter on a jump of the averaged voltage.
+    pub fn averaged_duty_out<T: Real>(&self, d_c: T) -> T {
+        let delay = self.t_d * self.f_p;
+        if d_c <= 0.0 {
+            T::cst(0.0)
+        } else if d_c < delay {
+            d_c * 2.0
+        } else {
+            self.duty_out(d_c)
+        }
+    }
     /// Voltage on the solenoid [V] (7, 8) with the current `i` [A]; `on` = the PWM is high.
     pub fn voltage<T: Real>(&self, on: bool, i: T) -> T {
         if on {
@@ -202,7 +216,7 @@ impl PwmSolenoid {
     /// switching drive then conducts only part of each period with a small, ripple-sized mean
     /// current that this mean neglects.
     pub fn averaged_voltage<T: Real>(&self, d_c: T, i: T) -> T {
-        let (p, d) = (&self.pwm, self.pwm.duty_out(d_c));
+        let (p, d) = (&self.pwm, self.pwm.averaged_duty_out(d_c));
         d * (T::cst(p.u_s) - i * p.r_on) + (T::cst(1.0) - d) * (T::cst(-p.u_s) - i * p.r_off)
     }
     /// Coil current i = i_L + i_d [A].
