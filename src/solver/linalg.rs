@@ -24,13 +24,20 @@ impl<const N: usize> Lu<N> {
     /// states there); false when it is singular to working precision or not finite, and the
     /// block then holds no usable factors.
     pub fn factor(&mut self, n: usize) -> bool {
-        let a = &mut self.a;
+        let a = &mut self.a[..n];
         self.n = n;
         for k in 0..n {
-            let p = (k..n)
-                .max_by(|&i, &j| a[i][k].abs().total_cmp(&a[j][k].abs()))
-                .expect("k < n: a non-empty range");
-            if a[p][k] == 0.0 || !a[p][k].is_finite() {
+            // The last of the largest |a_ik|; on non-negative floats total_cmp is the order of
+            // the bits, so this is the pivot `(k..n).max_by(total_cmp)` picks, in integers.
+            let (mut p, mut best) = (k, a[k][k].abs().to_bits());
+            for (i, row) in a.iter().enumerate().skip(k + 1) {
+                let m = row[k].abs().to_bits();
+                if m >= best {
+                    (p, best) = (i, m);
+                }
+            }
+            let pivot = f64::from_bits(best); // |a_pk|
+            if pivot == 0.0 || !pivot.is_finite() {
                 return false;
             }
             // Only the block is swapped: the rest of the rows is stale scratch.
@@ -41,7 +48,7 @@ impl<const N: usize> Lu<N> {
             self.perm[k] = p;
             let (top, bottom) = a.split_at_mut(k + 1);
             let pivot_row = &top[k];
-            for row in &mut bottom[..n - k - 1] {
+            for row in bottom {
                 let f = row[k] / pivot_row[k];
                 row[k] = f;
                 for (x, &y) in row[k + 1..n].iter_mut().zip(&pivot_row[k + 1..n]) {
@@ -56,19 +63,27 @@ impl<const N: usize> Lu<N> {
     /// successful [`Lu::factor`].
     pub fn solve(&self, b: &mut [f64; N]) {
         let n = self.n;
-        for k in 0..n {
-            b.swap(k, self.perm[k]);
+        let (a, b) = (&self.a[..n], &mut b[..n]);
+        for (k, &p) in self.perm[..n].iter().enumerate() {
+            b.swap(k, p);
         }
-        for i in 0..n {
-            for j in 0..i {
-                b[i] -= self.a[i][j] * b[j];
+        // Each entry accumulated in a register, the terms in the order j = 0, 1, … (forward)
+        // and j = i + 1, … (backward): the plain loops' rounding, without their bounds checks.
+        for i in 1..n {
+            let (done, rest) = b.split_at_mut(i);
+            let mut v = rest[0];
+            for (&l, &y) in a[i][..i].iter().zip(&*done) {
+                v -= l * y;
             }
+            rest[0] = v;
         }
         for i in (0..n).rev() {
-            for j in i + 1..n {
-                b[i] -= self.a[i][j] * b[j];
+            let (head, tail) = b.split_at_mut(i + 1);
+            let mut v = head[i];
+            for (&u, &y) in a[i][i + 1..n].iter().zip(&*tail) {
+                v -= u * y;
             }
-            b[i] /= self.a[i][i];
+            head[i] = v / a[i][i];
         }
     }
 }
@@ -103,5 +118,14 @@ mod tests {
         block.solve(&mut c);
         assert_eq!(c, [2.0, 9.0]);
         assert_eq!(block.a[0][1], 7.0);
+    }
+
+    #[test]
+    fn pivots_on_the_last_of_equal_magnitudes() {
+        // As `max_by` on |a_ik| does, which the integer comparison replaced.
+        let mut lu = Lu::new();
+        lu.a = [[1.0, 0.0, 0.0], [-1.0, 1.0, 0.0], [0.5, -2.0, 2.0]];
+        assert!(lu.factor(3), "regular");
+        assert_eq!(lu.perm, [1, 2, 2]);
     }
 }

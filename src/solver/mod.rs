@@ -40,7 +40,9 @@ pub trait HybridSystem<const N: usize> {
     /// Magnitude of each state, for absolute tolerances (atol_i = rtol · scale_i).
     fn scale(&self) -> [f64; N];
     /// States that move in this configuration. The others have zero derivative: their
-    /// Jacobian columns are skipped and they do not enter the error norm.
+    /// Jacobian columns are skipped, they do not enter the error norm, and a step leaves them
+    /// unchanged. Fixed within a configuration: `settle` must not change it, as the
+    /// integrator reads it once per `integrate` call.
     fn active(&self) -> [bool; N] {
         [true; N]
     }

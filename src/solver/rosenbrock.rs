@@ -96,6 +96,10 @@ pub struct Rosenbrock<const N: usize> {
     /// Scratch for the Newton matrix and its factors, rewritten over the active block by every
     /// step attempt before it is read: not FMU state, so neither saved nor restored.
     lu: Lu<N>,
+    /// Scratch: `jac` over the active states of the `integrate` call in progress, packed (row
+    /// and column r are state idx[r]), so that the step reads it contiguously; rewritten on
+    /// entry to `integrate` and with every new Jacobian, not FMU state.
+    jac_packed: [[f64; N]; N],
 }
 
 /// How an integration ended short of its target.
@@ -116,11 +120,21 @@ impl<const N: usize> Rosenbrock<N> {
             max_steps_per_second: 5e5,
             stats: Stats::default(),
             lu: Lu::new(),
+            jac_packed: [[0.0; N]; N],
+        }
+    }
+
+    /// Copies the active block of `self.jac` into `self.jac_packed`.
+    fn pack_jacobian(&mut self, idx: &[usize]) {
+        for (row, &i) in self.jac_packed.iter_mut().zip(idx) {
+            for (p, &j) in row.iter_mut().zip(idx) {
+                *p = self.jac[i][j];
+            }
         }
     }
 
     /// Writes into `self.jac` the system's own Jacobian at (t, x), or a finite-difference one
-    /// (f0 = f(t, x)) over the active states.
+    /// (f0 = f(t, x)) over the active states `idx`.
     fn jacobian<S: HybridSystem<N>>(
         &mut self,
         sys: &S,
@@ -128,18 +142,19 @@ impl<const N: usize> Rosenbrock<N> {
         x: &[f64; N],
         f0: &[f64; N],
         scale: &[f64; N],
+        idx: &[usize],
     ) {
         // Zeroed once per Jacobian, as the hook's contract says: only the active columns are
         // written, and the FMU state stores the whole array.
         self.jac.as_flattened_mut().fill(0.0);
         self.stats.jacobians += 1;
         if sys.jacobian(t, x, &mut self.jac) {
+            self.pack_jacobian(idx);
             return;
         }
         let mut xp = *x;
         let mut fp = [0.0; N];
-        let active = sys.active();
-        for j in (0..N).filter(|&j| active[j]) {
+        for &j in idx {
             let d = 1.5e-8 * x[j].abs().max(scale[j]);
             xp[j] = x[j] + d;
             sys.rhs(t, &xp, &mut fp);
@@ -148,16 +163,19 @@ impl<const N: usize> Rosenbrock<N> {
             }
             xp[j] = x[j];
         }
-        self.stats.rhs_evals += active.iter().filter(|a| **a).count() as u64;
+        self.stats.rhs_evals += idx.len() as u64;
+        self.pack_jacobian(idx);
     }
 
-    /// ∂f/∂t at (t, x) by a forward difference, when f depends on t.
+    /// ∂f/∂t at (t, x) by a forward difference, when f depends on t; over the active states
+    /// `idx` only (the step reads no other entry).
     fn time_derivative<S: HybridSystem<N>>(
         &mut self,
         sys: &S,
         t: f64,
         x: &[f64; N],
         f0: &[f64; N],
+        idx: &[usize],
     ) -> Option<[f64; N]> {
         sys.time_dependent().then(|| {
             let d = 1.5e-8 * t.abs().max(1e-3);
@@ -165,15 +183,16 @@ impl<const N: usize> Rosenbrock<N> {
             sys.rhs(t + d, x, &mut fp);
             self.stats.rhs_evals += 1;
             let mut ft = [0.0; N];
-            for i in 0..N {
+            for &i in idx {
                 ft[i] = (fp[i] - f0[i]) / d;
             }
             ft
         })
     }
 
-    /// One step of size h from x with linearisation `lin` and Jacobian `self.jac`; returns the
-    /// new state and the scaled error norm, or None when the Newton matrix is singular.
+    /// One step of size h from x with linearisation `lin` and Jacobian `self.jac` (read packed),
+    /// over the active states `idx`; returns the new state and the scaled error norm, or None
+    /// when the Newton matrix is singular.
     fn step<S: HybridSystem<N>>(
         &mut self,
         sys: &S,
@@ -181,85 +200,76 @@ impl<const N: usize> Rosenbrock<N> {
         lin: &Linearization<N>,
         h: f64,
         scale: &[f64; N],
+        idx: &[usize],
     ) -> Option<([f64; N], f64)> {
-        let jac = &self.jac;
+        let jac = &self.jac_packed;
+        let na = idx.len();
         // Only the moving states enter the Newton matrix: the others have zero rows in J and
-        // zero increments, so W is packed to its active block.
-        let active = sys.active();
-        let mut idx = [0usize; N];
-        let mut na = 0;
-        for (i, &a) in active.iter().enumerate() {
-            if a {
-                idx[na] = i;
-                na += 1;
-            }
-        }
-        // W is written over its active block only, into the scratch, and factored there.
+        // zero increments, so W is packed to its active block, into the scratch.
         let w = &mut self.lu.a;
-        for r in 0..na {
-            for c in 0..na {
-                w[r][c] = -h * GAMMA * jac[idx[r]][idx[c]];
+        for (r, (w_row, j_row)) in w[..na].iter_mut().zip(jac).enumerate() {
+            for (wc, &j) in w_row[..na].iter_mut().zip(&j_row[..na]) {
+                *wc = -h * GAMMA * j;
             }
-            w[r][r] += 1.0;
+            w_row[r] += 1.0;
         }
         if !self.lu.factor(na) {
             return None;
         }
         let lu = &self.lu;
+        // The stages in packed coordinates: k[s][r] is the increment of state idx[r].
         let mut k = [[0.0; N]; 4];
         for s in 0..4 {
             let mut rhs = [0.0; N];
-            if s == 0 {
-                rhs = lin.f0;
+            let mut coupling = [0.0; N];
+            let f = if s == 0 {
+                &lin.f0
             } else {
+                // The inactive states' increments are zero: their arguments stay x.
                 let mut xs = *x;
-                let mut coupling = [0.0; N];
-                for j in 0..s {
-                    for i in 0..N {
-                        xs[i] += ALPHA[s][j] * k[j][i];
-                        coupling[i] += GAMMA_IJ[s][j] * k[j][i];
+                for (r, &i) in idx.iter().enumerate() {
+                    let (mut xi, mut c) = (xs[i], 0.0);
+                    for ((&al, &ga), kj) in ALPHA[s].iter().zip(&GAMMA_IJ[s]).zip(&k[..s]) {
+                        xi += al * kj[r];
+                        c += ga * kj[r];
                     }
+                    (xs[i], coupling[r]) = (xi, c);
                 }
                 sys.rhs(lin.t + ALPHA_SUM[s] * h, &xs, &mut rhs);
                 self.stats.rhs_evals += 1;
-                for &i in &idx[..na] {
-                    rhs[i] += idx[..na]
+                &rhs
+            };
+            let ks = &mut k[s];
+            for (r, &i) in idx.iter().enumerate() {
+                let mut v = f[i];
+                if s > 0 {
+                    v += jac[r][..na]
                         .iter()
-                        .map(|&j| jac[i][j] * coupling[j])
+                        .zip(&coupling[..na])
+                        .map(|(&j, &c)| j * c)
                         .sum::<f64>();
                 }
-            }
-            if let Some(ft) = &lin.f_t {
-                for i in 0..N {
-                    rhs[i] += GAMMA_SUM[s] * h * ft[i];
+                if let Some(ft) = &lin.f_t {
+                    v += GAMMA_SUM[s] * h * ft[i];
                 }
+                ks[r] = h * v;
             }
-            let mut packed = [0.0; N];
-            for r in 0..na {
-                packed[r] = h * rhs[idx[r]];
-            }
-            lu.solve(&mut packed);
-            for r in 0..na {
-                k[s][idx[r]] = packed[r];
-            }
+            lu.solve(ks);
         }
+        // The inactive states stay bit-for-bit x.
         let mut xn = *x;
         let mut err = 0.0;
-        let mut n_active = 0;
-        for i in 0..N {
+        for (r, &i) in idx.iter().enumerate() {
             let (mut inc, mut e) = (0.0, 0.0);
             for s in 0..4 {
-                inc += B[s] * k[s][i];
-                e += (B[s] - B_HAT[s]) * k[s][i];
+                inc += B[s] * k[s][r];
+                e += (B[s] - B_HAT[s]) * k[s][r];
             }
             xn[i] += inc;
-            if active[i] {
-                let sc = self.rtol * (scale[i] + x[i].abs().max(xn[i].abs()));
-                err += (e / sc).powi(2);
-                n_active += 1;
-            }
+            let sc = self.rtol * (scale[i] + x[i].abs().max(xn[i].abs()));
+            err += (e / sc).powi(2);
         }
-        Some((xn, (err / n_active.max(1) as f64).sqrt()))
+        Some((xn, (err / na.max(1) as f64).sqrt()))
     }
 
     /// Integrates `sys` from (t, x) to `t_end`, switching modes on the way; `log` hears of
@@ -273,6 +283,17 @@ impl<const N: usize> Rosenbrock<N> {
         log: &mut EventLog,
     ) -> Result<(), IntegrationFailure> {
         let scale = sys.scale();
+        // The moving states, packed once: the active set is fixed within a configuration (a
+        // settle switches modes, not states).
+        let active = sys.active();
+        let mut packed = [0usize; N];
+        let mut na = 0;
+        for i in (0..N).filter(|&i| active[i]) {
+            packed[na] = i;
+            na += 1;
+        }
+        let idx = &packed[..na];
+        self.pack_jacobian(idx);
         let settle =
             |sys: &mut S, t: f64, x: &mut [f64; N], stats: &mut Stats, log: &mut EventLog| {
                 if let Some(what) = sys.settle(t, x) {
@@ -298,12 +319,12 @@ impl<const N: usize> Rosenbrock<N> {
             }
             let mut fresh = self.jac_age == 0 || self.jac_age >= MAX_JACOBIAN_AGE;
             if fresh {
-                self.jacobian(sys, *t, x, &f0, &scale);
+                self.jacobian(sys, *t, x, &f0, &scale, idx);
                 self.jac_age = 1;
             } else {
                 self.jac_age += 1;
             }
-            let f_t = self.time_derivative(sys, *t, x, &f0);
+            let f_t = self.time_derivative(sys, *t, x, &f0, idx);
             let lin = Linearization { t: *t, f0, f_t };
             // The last rejected step size: a retry is always smaller (snapping to the end of
             // the step could otherwise restore the size just rejected, forever).
@@ -324,7 +345,7 @@ impl<const N: usize> Rosenbrock<N> {
                         message: format!("step size underflow (h = {h:e} s) at t = {t} s"),
                     });
                 }
-                let attempt = self.step(sys, x, &lin, h, &scale);
+                let attempt = self.step(sys, x, &lin, h, &scale, idx);
                 let ok = attempt.filter(|(xn, e)| e.is_finite() && sys.admissible(xn));
                 steps += 1; // every attempt counts against the budget
                 if steps > budget {
@@ -333,7 +354,7 @@ impl<const N: usize> Rosenbrock<N> {
                 if !fresh && ok.is_none_or(|(_, e)| e > 1.0) {
                     // Retry the same step with a fresh Jacobian before shrinking it.
                     self.stats.rejected += 1;
-                    self.jacobian(sys, *t, x, &lin.f0, &scale);
+                    self.jacobian(sys, *t, x, &lin.f0, &scale, idx);
                     self.jac_age = 1;
                     fresh = true;
                     continue;
@@ -357,7 +378,7 @@ impl<const N: usize> Rosenbrock<N> {
                     5.0
                 };
                 if max_event(sys, *t + h, &xn) > 0.0 {
-                    let (tau, xe, tries) = self.locate(sys, x, &lin, h, &scale);
+                    let (tau, xe, tries) = self.locate(sys, x, &lin, h, &scale, idx);
                     steps += tries; // the location's trial steps count against the budget
                     *t += tau;
                     *x = xe;
@@ -377,7 +398,8 @@ impl<const N: usize> Rosenbrock<N> {
     }
 
     /// Finds the first zero crossing of the event functions within a step of size `h` from
-    /// `x`: returns the step length just past it and the state there (an event is positive).
+    /// `x` (active states `idx`): returns the step length just past it and the state there (an
+    /// event is positive).
     fn locate<S: HybridSystem<N>>(
         &mut self,
         sys: &S,
@@ -385,15 +407,17 @@ impl<const N: usize> Rosenbrock<N> {
         lin: &Linearization<N>,
         h: f64,
         scale: &[f64; N],
+        idx: &[usize],
     ) -> (f64, [f64; N], u64) {
         let mut tries = 0u64;
         let at = |tau: f64, me: &mut Self| -> Option<([f64; N], f64)> {
-            let (xn, _) = me.step(sys, x, lin, tau, scale)?;
+            let (xn, _) = me.step(sys, x, lin, tau, scale, idx)?;
             Some((xn, max_event(sys, lin.t + tau, &xn)))
         };
         let (mut lo, mut g_lo) = (0.0, max_event(sys, lin.t, x).min(0.0));
-        let (mut hi, mut x_hi) = (h, at(h, self).map_or(*x, |r| r.0));
-        let mut g_hi = max_event(sys, lin.t + h, &x_hi);
+        let mut hi = h;
+        let (mut x_hi, mut g_hi) =
+            at(h, self).unwrap_or_else(|| (*x, max_event(sys, lin.t + h, x)));
         let mut side = 0i8;
         // Events need the time, not the state, resolved finely: 1e-12 of the step or 1e-13 s.
         for _ in 0..60 {
@@ -469,6 +493,39 @@ mod tests {
         }
         assert!(errs[2] < errs[1] && errs[1] < errs[0], "{errs:?}");
         assert!(errs[2] < 1e-8, "{errs:?}");
+    }
+
+    /// A decaying state beside one that does not move in this configuration.
+    struct Frozen;
+    impl HybridSystem<2> for Frozen {
+        fn rhs(&self, _t: f64, x: &[f64; 2], dx: &mut [f64; 2]) {
+            *dx = [-x[0], 0.0];
+        }
+        fn events(&self, _t: f64, _x: &[f64; 2], _g: &mut dyn FnMut(f64)) {}
+        type Switch = String;
+        fn settle(&mut self, _t: f64, _x: &mut [f64; 2]) -> Option<String> {
+            None
+        }
+        fn admissible(&self, _x: &[f64; 2]) -> bool {
+            true
+        }
+        fn scale(&self) -> [f64; 2] {
+            [1.0, 1.0]
+        }
+        fn active(&self) -> [bool; 2] {
+            [true, false]
+        }
+    }
+
+    #[test]
+    fn leaves_the_inactive_states_bit_for_bit() {
+        let mut s = Rosenbrock::new(1e-8);
+        let (mut t, mut x) = (0.0, [1.0, -0.0]);
+        s.integrate(&mut Frozen, &mut t, &mut x, 1.0, &mut None)
+            .unwrap();
+        assert!((x[0] - (-1.0f64).exp()).abs() < 1e-7, "{x:?}");
+        // Not even x + 0 (which would turn −0 into +0): the step never touches it.
+        assert_eq!(x[1].to_bits(), (-0.0f64).to_bits());
     }
 
     /// Falls under gravity onto a floor and stops there (inelastic), like an end stop.
