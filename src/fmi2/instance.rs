@@ -516,6 +516,10 @@ impl<M: Model> Instance<M> {
     /// from a model built for the purpose, afterwards from the model with its inputs updated.
     /// A non-finite result leaves the previous values in place (model exchange lets the master
     /// set any finite state, and an FMU state saved afterwards must stay restorable).
+    // Out of line: it may build a model on the stack, and inlined into fmi2GetReal that frame
+    // (and its stack probes) would be paid by every call, also when nothing is stale.
+    #[inline(never)]
+    #[cold]
     fn refresh_outputs(&mut self) -> Result<(), String> {
         let mut fresh = std::mem::take(&mut self.scratch);
         fresh.clone_from(&self.reals);
