@@ -423,9 +423,13 @@ impl Dynamics {
     /// dx/dt at inputs `i` and state `x` in the current modes, on any [`Real`]: on f64 the
     /// simulation, on dual numbers its Jacobian (automatic differentiation).
     pub fn rhs_t<T: Real>(&self, i: Inputs<T>, x: &[T; N_STATES], dx: &mut [T; N_STATES]) {
+        self.rhs_at(&self.point_t(i, x), x, dx);
+    }
+
+    /// dx/dt at state `x` whose algebraic quantities are `pt`.
+    fn rhs_at<T: Real>(&self, pt: &Point<T>, x: &[T; N_STATES], dx: &mut [T; N_STATES]) {
         let p = &self.p;
         let zero = T::cst(0.0);
-        let pt = self.point_t(i, x);
         // Spool, second order with stroke limits; or the valve member's own dynamics.
         with_member!(&self.valve, m, slots => {
             let xm = gather(x, slots);
@@ -456,7 +460,7 @@ impl Dynamics {
             (dy, dv)
         };
         // Supply: pump and relief valve into the supply volume (seed 000 §2.6).
-        let (q_pump, q_relief) = self.supply_flows(x, &pt);
+        let (q_pump, q_relief) = self.supply_flows(x, pt);
         (dx[S_SUP], dx[X_REL], dx[STROKE]) = match p.supply {
             Supply::IdealSource => (zero, zero, zero),
             _ => (
@@ -510,22 +514,10 @@ impl Dynamics {
     }
 }
 
-impl HybridSystem<N_STATES> for Dynamics {
-    fn rhs(&self, t: f64, x: &[f64; N_STATES], dx: &mut [f64; N_STATES]) {
-        self.rhs_t(self.inputs.at(t), x, dx);
-    }
-
-    fn jacobian(&self, t: f64, x: &[f64; N_STATES], jac: &mut [[f64; N_STATES]; N_STATES]) -> bool {
-        self.state_jacobian(t, x, jac);
-        true
-    }
-
-    fn time_dependent(&self) -> bool {
-        self.inputs.moving()
-    }
-
-    fn events(&self, t: f64, x: &[f64; N_STATES], g: &mut dyn FnMut(f64)) {
-        let pt = self.point(t, x);
+impl Dynamics {
+    /// The event functions of the current modes at state `x` whose algebraic quantities are
+    /// `pt` (see [`HybridSystem::events`]).
+    fn events_at(&self, t: f64, pt: &Point, x: &[f64; N_STATES], g: &mut dyn FnMut(f64)) {
         with_member!(&self.valve, m, slots => m.events(t, pt.u, &pt.ports, &gather(x, slots), g),
         ideal => {
             let x_ref = self.p.spool.reference(pt.u);
@@ -557,6 +549,34 @@ impl HybridSystem<N_STATES> for Dynamics {
             }
             _ => piston.events(self.piston_mode, x[Y], x[V], f_app, &mut |v| g(v / f_scale)),
         }
+    }
+}
+
+impl HybridSystem<N_STATES> for Dynamics {
+    fn rhs(&self, t: f64, x: &[f64; N_STATES], dx: &mut [f64; N_STATES]) {
+        self.rhs_t(self.inputs.at(t), x, dx);
+    }
+
+    fn jacobian(&self, t: f64, x: &[f64; N_STATES], jac: &mut [[f64; N_STATES]; N_STATES]) -> bool {
+        self.state_jacobian(t, x, jac);
+        true
+    }
+
+    fn time_dependent(&self) -> bool {
+        self.inputs.moving()
+    }
+
+    fn events(&self, t: f64, x: &[f64; N_STATES], g: &mut dyn FnMut(f64)) {
+        self.events_at(t, &self.point(t, x), x, g);
+    }
+
+    fn rhs_and_max_event(&self, t: f64, x: &[f64; N_STATES], dx: &mut [f64; N_STATES]) -> f64 {
+        // One evaluation of the algebraic quantities (pressures, flows) for both.
+        let pt = self.point(t, x);
+        self.rhs_at(&pt, x, dx);
+        let mut worst = f64::NEG_INFINITY;
+        self.events_at(t, &pt, x, &mut |g| worst = worst.max(g));
+        worst
     }
 
     type Switch = ModeSwitch;

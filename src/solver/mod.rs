@@ -29,6 +29,14 @@ pub trait HybridSystem<const N: usize> {
     /// Calls `g` with each event function of the current mode at (t, x); all are ≤ 0 while
     /// the mode is consistent.
     fn events(&self, t: f64, x: &[f64; N], g: &mut dyn FnMut(f64));
+    /// dx/dt and the largest event value at (t, x) together: what the integrator needs at the
+    /// end of every accepted step (a system whose two share their work overrides it).
+    fn rhs_and_max_event(&self, t: f64, x: &[f64; N], dx: &mut [f64; N]) -> f64 {
+        self.rhs(t, x, dx);
+        let mut worst = f64::NEG_INFINITY;
+        self.events(t, x, &mut |g| worst = worst.max(g));
+        worst
+    }
     /// What a mode switch reports; formatted only when the master listens.
     type Switch: std::fmt::Display;
     /// Applies the switching rules at (t, x) (which they may project, e.g. v = 0 at a stop);

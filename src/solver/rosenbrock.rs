@@ -305,13 +305,20 @@ impl<const N: usize> Rosenbrock<N> {
             };
         settle(sys, *t, x, &mut self.stats, log);
         let mut f0 = [0.0; N];
+        // f at (t, x) when the last accepted step already evaluated it there.
+        let mut f_here: Option<[f64; N]> = None;
         let mut steps = 0u64;
         let span = (t_end - *t).max(0.0);
         let budget = self.max_steps + (self.max_steps_per_second * span) as u64;
         let eps_t = 1e-12 * t_end.abs().max(1.0);
         while t_end - *t > eps_t {
-            sys.rhs(*t, x, &mut f0);
-            self.stats.rhs_evals += 1;
+            match f_here.take() {
+                Some(f) => f0 = f,
+                None => {
+                    sys.rhs(*t, x, &mut f0);
+                    self.stats.rhs_evals += 1;
+                }
+            }
             if f0.iter().any(|v| !v.is_finite()) {
                 return Err(IntegrationFailure {
                     message: format!("non-finite derivative at t = {t} s, state {x:?}"),
@@ -377,7 +384,11 @@ impl<const N: usize> Rosenbrock<N> {
                 } else {
                     5.0
                 };
-                if max_event(sys, *t + h, &xn) > 0.0 {
+                // The derivative at the step's end comes with its events: the next step's f0.
+                let mut f_end = [0.0; N];
+                let g_end = sys.rhs_and_max_event(*t + h, &xn, &mut f_end);
+                self.stats.rhs_evals += 1;
+                if g_end > 0.0 {
                     let (tau, xe, tries) = self.locate(sys, x, &lin, h, &scale, idx);
                     steps += tries; // the location's trial steps count against the budget
                     *t += tau;
@@ -389,6 +400,7 @@ impl<const N: usize> Rosenbrock<N> {
                     *t += h;
                     *x = xn;
                     self.h = h * grow;
+                    f_here = Some(f_end);
                 }
                 break;
             }
