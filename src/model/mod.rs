@@ -864,7 +864,7 @@ impl ServoCylinder {
             }
         };
         let mut dx = [zero; N_STATES];
-        sys.rhs_t(i, x, &mut dx);
+        sys.rhs_at(&pt, x, &mut dx);
         let active = sys.active();
         for (k, s) in variables::STATES.iter().enumerate() {
             let d = if active[k] { dx[k] } else { zero };
