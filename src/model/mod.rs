@@ -599,7 +599,9 @@ impl HybridSystem<N_STATES> for Dynamics {
             (x[X_V], x[V_V]) = (xv, vv);
             false
         });
-        let f_app = self.point(t, x).f_app;
+        // The valve's rules move only the valve's own states; the piston force (pressures,
+        // position, inputs) is the one before them.
+        let f_app = pt.f_app;
         let (mut y, mut v) = (x[Y], x[V]);
         if !self.p.motion_input {
             self.piston_mode = self
