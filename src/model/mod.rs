@@ -552,38 +552,10 @@ impl Dynamics {
     }
 }
 
-impl HybridSystem<N_STATES> for Dynamics {
-    fn rhs(&self, t: f64, x: &[f64; N_STATES], dx: &mut [f64; N_STATES]) {
-        self.rhs_t(self.inputs.at(t), x, dx);
-    }
-
-    fn jacobian(&self, t: f64, x: &[f64; N_STATES], jac: &mut [[f64; N_STATES]; N_STATES]) -> bool {
-        self.state_jacobian(t, x, jac);
-        true
-    }
-
-    fn time_dependent(&self) -> bool {
-        self.inputs.moving()
-    }
-
-    fn events(&self, t: f64, x: &[f64; N_STATES], g: &mut dyn FnMut(f64)) {
-        self.events_at(t, &self.point(t, x), x, g);
-    }
-
-    fn rhs_and_max_event(&self, t: f64, x: &[f64; N_STATES], dx: &mut [f64; N_STATES]) -> f64 {
-        // One evaluation of the algebraic quantities (pressures, flows) for both.
-        let pt = self.point(t, x);
-        self.rhs_at(&pt, x, dx);
-        let mut worst = f64::NEG_INFINITY;
-        self.events_at(t, &pt, x, &mut |g| worst = worst.max(g));
-        worst
-    }
-
-    type Switch = ModeSwitch;
-
-    fn settle(&mut self, t: f64, x: &mut [f64; N_STATES]) -> Option<ModeSwitch> {
+impl Dynamics {
+    /// The switching rules at (t, x) whose algebraic quantities are `pt`.
+    fn settle_at(&mut self, t: f64, x: &mut [f64; N_STATES], pt: &Point) -> Option<ModeSwitch> {
         let (spool0, piston0) = (self.spool_mode, self.piston_mode);
-        let pt = self.point(t, x);
         let valve_switched = with_member!(&mut self.valve, m, slots => {
             let mut xm = gather(x, slots);
             let switched = m.settle(t, pt.u, &pt.ports, &mut xm);
@@ -619,6 +591,62 @@ impl HybridSystem<N_STATES> for Dynamics {
         };
         (valve_switched || spool0 != self.spool_mode || piston0 != self.piston_mode)
             .then_some(switch)
+    }
+}
+
+impl HybridSystem<N_STATES> for Dynamics {
+    fn rhs(&self, t: f64, x: &[f64; N_STATES], dx: &mut [f64; N_STATES]) {
+        self.rhs_t(self.inputs.at(t), x, dx);
+    }
+
+    fn jacobian(&self, t: f64, x: &[f64; N_STATES], jac: &mut [[f64; N_STATES]; N_STATES]) -> bool {
+        self.state_jacobian(t, x, jac);
+        true
+    }
+
+    fn time_dependent(&self) -> bool {
+        self.inputs.moving()
+    }
+
+    fn events(&self, t: f64, x: &[f64; N_STATES], g: &mut dyn FnMut(f64)) {
+        self.events_at(t, &self.point(t, x), x, g);
+    }
+
+    fn rhs_and_max_event(&self, t: f64, x: &[f64; N_STATES], dx: &mut [f64; N_STATES]) -> f64 {
+        // One evaluation of the algebraic quantities (pressures, flows) for both.
+        let pt = self.point(t, x);
+        self.rhs_at(&pt, x, dx);
+        let mut worst = f64::NEG_INFINITY;
+        self.events_at(t, &pt, x, &mut |g| worst = worst.max(g));
+        worst
+    }
+
+    type Switch = ModeSwitch;
+
+    fn settle(&mut self, t: f64, x: &mut [f64; N_STATES]) -> Option<ModeSwitch> {
+        let pt = self.point(t, x);
+        self.settle_at(t, x, &pt)
+    }
+
+    fn settle_and_rhs(
+        &mut self,
+        t: f64,
+        x: &mut [f64; N_STATES],
+        dx: &mut [f64; N_STATES],
+    ) -> Option<ModeSwitch> {
+        let (pt, before) = (self.point(t, x), *x);
+        let switch = self.settle_at(t, x, &pt);
+        let unchanged = x
+            .iter()
+            .zip(&before)
+            .all(|(a, b)| a.to_bits() == b.to_bits());
+        if switch.is_none() && unchanged {
+            // Same modes, same state: the point of the rules is that of the derivative.
+            self.rhs_at(&pt, x, dx);
+        } else {
+            self.rhs(t, x, dx);
+        }
+        switch
     }
 
     fn admissible(&self, x: &[f64; N_STATES]) -> bool {

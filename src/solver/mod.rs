@@ -42,6 +42,18 @@ pub trait HybridSystem<const N: usize> {
     /// Applies the switching rules at (t, x) (which they may project, e.g. v = 0 at a stop);
     /// returns what switched, if anything.
     fn settle(&mut self, t: f64, x: &mut [f64; N]) -> Option<Self::Switch>;
+    /// [`Self::settle`], then dx/dt at the settled (t, x): what the integrator does first (a
+    /// system whose two share their work overrides it).
+    fn settle_and_rhs(
+        &mut self,
+        t: f64,
+        x: &mut [f64; N],
+        dx: &mut [f64; N],
+    ) -> Option<Self::Switch> {
+        let switch = self.settle(t, x);
+        self.rhs(t, x, dx);
+        switch
+    }
     /// False for states the physics excludes (e.g. a non-positive absolute pressure): the
     /// step that produced it is rejected and retried smaller.
     fn admissible(&self, x: &[f64; N]) -> bool;

@@ -303,10 +303,17 @@ impl<const N: usize> Rosenbrock<N> {
                     }
                 }
             };
-        settle(sys, *t, x, &mut self.stats, log);
         let mut f0 = [0.0; N];
-        // f at (t, x) when the last accepted step already evaluated it there.
-        let mut f_here: Option<[f64; N]> = None;
+        if let Some(what) = sys.settle_and_rhs(*t, x, &mut f0) {
+            self.stats.events += 1;
+            if let Some(l) = log.as_mut() {
+                l(*t, &what.to_string());
+            }
+        }
+        self.stats.rhs_evals += 1;
+        // f at (t, x) when it is already known there: after the first settle, and at the end
+        // of an accepted step.
+        let mut f_here = Some(f0);
         let mut steps = 0u64;
         let span = (t_end - *t).max(0.0);
         let budget = self.max_steps + (self.max_steps_per_second * span) as u64;
