@@ -512,9 +512,7 @@ impl Dynamics {
             }
         }
     }
-}
 
-impl Dynamics {
     /// The event functions of the current modes at state `x` whose algebraic quantities are
     /// `pt` (see [`HybridSystem::events`]).
     fn events_at(&self, t: f64, pt: &Point, x: &[f64; N_STATES], g: &mut dyn FnMut(f64)) {
@@ -550,9 +548,7 @@ impl Dynamics {
             _ => piston.events(self.piston_mode, x[Y], x[V], f_app, &mut |v| g(v / f_scale)),
         }
     }
-}
 
-impl Dynamics {
     /// The switching rules at (t, x) whose algebraic quantities are `pt`.
     fn settle_at(&mut self, t: f64, x: &mut [f64; N_STATES], pt: &Point) -> Option<ModeSwitch> {
         let (spool0, piston0) = (self.spool_mode, self.piston_mode);
@@ -616,9 +612,7 @@ impl HybridSystem<N_STATES> for Dynamics {
         // One evaluation of the algebraic quantities (pressures, flows) for both.
         let pt = self.point(t, x);
         self.rhs_at(&pt, x, dx);
-        let mut worst = f64::NEG_INFINITY;
-        self.events_at(t, &pt, x, &mut |g| worst = worst.max(g));
-        worst
+        crate::solver::largest(|g| self.events_at(t, &pt, x, g))
     }
 
     type Switch = ModeSwitch;

@@ -33,9 +33,7 @@ pub trait HybridSystem<const N: usize> {
     /// end of every accepted step (a system whose two share their work overrides it).
     fn rhs_and_max_event(&self, t: f64, x: &[f64; N], dx: &mut [f64; N]) -> f64 {
         self.rhs(t, x, dx);
-        let mut worst = f64::NEG_INFINITY;
-        self.events(t, x, &mut |g| worst = worst.max(g));
-        worst
+        largest(|g| self.events(t, x, g))
     }
     /// What a mode switch reports; formatted only when the master listens.
     type Switch: std::fmt::Display;
@@ -70,7 +68,12 @@ pub trait HybridSystem<const N: usize> {
 
 /// The largest event value at (t, x) (positive once any event function has crossed zero).
 pub fn max_event<S: HybridSystem<N>, const N: usize>(sys: &S, t: f64, x: &[f64; N]) -> f64 {
+    largest(|g| sys.events(t, x, g))
+}
+
+/// The largest of the values `each` hands to its callback (−∞ for none).
+pub fn largest(each: impl FnOnce(&mut dyn FnMut(f64))) -> f64 {
     let mut worst = f64::NEG_INFINITY;
-    sys.events(t, x, &mut |g| worst = worst.max(g));
+    each(&mut |g| worst = worst.max(g));
     worst
 }

@@ -294,22 +294,18 @@ impl<const N: usize> Rosenbrock<N> {
         }
         let idx = &packed[..na];
         self.pack_jacobian(idx);
-        let settle =
-            |sys: &mut S, t: f64, x: &mut [f64; N], stats: &mut Stats, log: &mut EventLog| {
-                if let Some(what) = sys.settle(t, x) {
-                    stats.events += 1;
-                    if let Some(l) = log.as_mut() {
-                        l(t, &what.to_string());
-                    }
+        // Counts a mode switch and tells the listener.
+        let record = |switch: Option<S::Switch>, t: f64, stats: &mut Stats, log: &mut EventLog| {
+            if let Some(what) = switch {
+                stats.events += 1;
+                if let Some(l) = log.as_mut() {
+                    l(t, &what.to_string());
                 }
-            };
-        let mut f0 = [0.0; N];
-        if let Some(what) = sys.settle_and_rhs(*t, x, &mut f0) {
-            self.stats.events += 1;
-            if let Some(l) = log.as_mut() {
-                l(*t, &what.to_string());
             }
-        }
+        };
+        let mut f0 = [0.0; N];
+        let first = sys.settle_and_rhs(*t, x, &mut f0);
+        record(first, *t, &mut self.stats, log);
         self.stats.rhs_evals += 1;
         // f at (t, x) when it is already known there: after the first settle, and at the end
         // of an accepted step.
@@ -400,7 +396,8 @@ impl<const N: usize> Rosenbrock<N> {
                     steps += tries; // the location's trial steps count against the budget
                     *t += tau;
                     *x = xe;
-                    settle(sys, *t, x, &mut self.stats, log);
+                    let switch = sys.settle(*t, x);
+                    record(switch, *t, &mut self.stats, log);
                     self.h = h.max(1e-9);
                     self.jac_age = 0; // the mode changed: so did the Jacobian
                 } else {
