@@ -36,11 +36,23 @@ impl Fluid {
         self.effective_bulk_modulus(p_pa) * q_net_m3s / v_m3
     }
 
+    /// ln(1 − ε), the liquid's share of the reference volume in log form [1]: a series for
+    /// the small fractions of practice (its first omitted term is below 1e-20 of the sum),
+    /// saving a logarithm in every pressure evaluation.
+    fn ln_liquid(&self) -> f64 {
+        let eps = self.air_fraction;
+        if eps <= 1e-4 {
+            -eps * (1.0 + eps * (0.5 + eps * (1.0 / 3.0 + 0.25 * eps)))
+        } else {
+            (-eps).ln_1p()
+        }
+    }
+
     /// ϑ(p) − 1, with ϑ the specific volume of the mixture relative to its volume at p0 [1].
     /// Formed with expm1 so that the small air part keeps its digits next to the liquid's 1.
     fn volume_excess(&self, p_pa: f64) -> f64 {
         let eps = self.air_fraction;
-        ((-eps).ln_1p() - (p_pa - P_AIR_REF_PA) / self.beta).exp_m1() + eps * P_AIR_REF_PA / p_pa
+        (self.ln_liquid() - (p_pa - P_AIR_REF_PA) / self.beta).exp_m1() + eps * P_AIR_REF_PA / p_pa
     }
 
     /// The chamber state the integrator carries: s = ln ϑ(p) [1]. Its rate is the mass
@@ -57,41 +69,90 @@ impl Fluid {
     }
 
     /// The pressure [Pa] of state s: the root of ϑ(p) = e^s. Its derivative is that of the
-    /// implicit function, dp/ds = ϑ/ϑ'(p) = −β_e(p), not that of the Newton iterations.
+    /// implicit function, dp/ds = ϑ/ϑ'(p) = −β_e(p), not that of the Newton iterations; at
+    /// the root the liquid's part of ϑ is e^s − ε p0/p, so β_e needs no further exponential.
     pub fn pressure<T: Real>(&self, s: T) -> T {
-        let p = self.solve_pressure(s.re());
-        s.chain_with(p, || -self.effective_bulk_modulus(p))
+        let (p, e_ms) = self.solve_pressure(s.re());
+        s.chain_with(p, || {
+            let (e_s, air) = (e_ms.recip(), self.air_fraction * P_AIR_REF_PA / p);
+            -e_s / ((e_s - air) / self.beta + air / p)
+        })
     }
 
-    /// The root of ϑ(p) = e^s [Pa]. Where the air is a small correction (the liquid branch,
-    /// almost every call) Newton on p from the liquid's own root converges in two or three
-    /// steps; elsewhere, and should it not, the bracketed Newton on ln p.
-    fn solve_pressure(&self, s: f64) -> f64 {
-        let (eps, p0, beta) = (self.air_fraction, P_AIR_REF_PA, self.beta);
-        let target = s.exp_m1(); // ϑ − 1
-        let ln_liquid = (-eps).ln_1p();
-        let p_liq = p0 + beta * (ln_liquid - s); // the liquid alone: ln ϑ_l(p) = s
-        let air = eps * p0;
-        if p_liq > 0.0 && air < 1e-3 * p_liq * (1.0 + target) {
-            // ϑ(p) − e^s is convex and decreasing in p: from the first-order start the
-            // iterates approach the root monotonically after at most one overshoot.
-            let mut p = p_liq + air * beta / (p_liq * (1.0 + target));
-            for _ in 0..8 {
-                let l_m1 = (ln_liquid - (p - p0) / beta).exp_m1();
-                let f = l_m1 + air / p - target;
-                let df = -(1.0 + l_m1) / beta - air / (p * p);
-                let step = f / df;
-                // Quadratic convergence: after a step below 1e-12·p what remains is ~1e-24·p.
-                if step.abs() <= 1e-12 * p {
-                    return p - step;
-                }
-                p -= step;
-                if p.is_nan() || p <= 0.0 {
-                    break;
-                }
+    /// The root of ϑ(p) = e^s [Pa], and e^{−s}. With a = ε p0 e^{−s}, the root is
+    /// p = p_l + δ, p_l the liquid's own root and δ = −β ln(1 − a/p) the air's correction.
+    /// Where that correction is small beside p (the loaded chamber) δ comes from series in
+    /// closed form, with one division and no transcendental function beyond e^{−s}; far below
+    /// β (the chamber at tank pressure, the cavitating one) [`Self::solve_pressure_low`];
+    /// elsewhere, and should that not converge, the bracketed Newton on ln p.
+    fn solve_pressure(&self, s: f64) -> (f64, f64) {
+        let (p0, beta) = (P_AIR_REF_PA, self.beta);
+        let ln_liquid = self.ln_liquid();
+        let e_ms = (-s).exp();
+        let p_liq = p0 + beta * (ln_liquid - s); // (1 − ε) e^{−(p_l − p0)/β} = e^s
+        let a = self.air_fraction * p0 * e_ms;
+        if p_liq > 0.0 {
+            let inv = p_liq.recip();
+            let z0 = a * inv;
+            let rho = beta * z0 * inv; // dδ/dp_l: the slope of the correction
+                                       // With z₀ ≤ 1e-6 and ρ ≤ 1e-4 the start δ₀ = β z₀ (1 + z₀/2)/(1 + ρ) is within
+                                       // ~(ρ² + z₀²)·δ of the root, one chord step (slope 1 + ρ) leaves ~ρ·(ρ + z₀) of
+                                       // that, and every series below stops at a term under 1e-16 of its sum.
+            if z0 <= 1e-6 && rho <= 1e-4 {
+                let chord = 1.0 - rho * (1.0 - rho * (1.0 - rho * (1.0 - rho))); // 1/(1 + ρ)
+                let delta0 = beta * z0 * (1.0 + 0.5 * z0) * chord;
+                let d = delta0 * inv;
+                let z = z0 * (1.0 - d * (1.0 - d * (1.0 - d))); // a/(p_l + δ₀)
+                let minus_ln_1mz = z * (1.0 + z * (0.5 + z * (1.0 / 3.0))); // −ln(1 − z)
+                let delta = delta0 - (delta0 - beta * minus_ln_1mz) * chord;
+                return (p_liq + delta, e_ms);
             }
         }
-        self.solve_pressure_bracketed(s, target, ln_liquid)
+        if let Some(p) = self.solve_pressure_low(s, e_ms, ln_liquid) {
+            return (p, e_ms);
+        }
+        let target = s.exp_m1(); // ϑ − 1
+        (self.solve_pressure_bracketed(s, target, ln_liquid), e_ms)
+    }
+
+    /// The root of ϑ(p) = e^s [Pa] where it lies far below β (p < 1e-2 β): the cavitating
+    /// chamber and the transition to it. Dividing ϑ = e^s by the liquid's volume at p = 0
+    /// gives p (c + 1 − e^{−p/β}) = K, c = e^{−p_l/β} − 1 (p_l the liquid's own root, < 0 once
+    /// the liquid alone cannot fill the volume) and K = ε p0 (1 + c) e^{−s}: Newton on p with
+    /// the series of 1 − e^{−w}, w = p/β, from the root of its quadratic truncation; one expm1
+    /// beyond e^{−s}. None when the root is not in that range.
+    fn solve_pressure_low(&self, s: f64, e_ms: f64, ln_liquid: f64) -> Option<f64> {
+        let (p0, inv_beta) = (P_AIR_REF_PA, self.beta.recip());
+        let c = ((s - ln_liquid) - p0 * inv_beta).exp_m1();
+        let k = self.air_fraction * p0 * (1.0 + c) * e_ms;
+        // p c + p²/β = K, each root in the form free of cancellation.
+        let root = (c * c + 4.0 * k * inv_beta).sqrt();
+        let mut p = if c >= 0.0 {
+            2.0 * k / (c + root)
+        } else {
+            0.5 * self.beta * (root - c)
+        };
+        const W_MAX: f64 = 1e-2; // the series' first omitted term is w⁹/9! < 3e-22·w
+        for _ in 0..8 {
+            if !(p > 0.0 && p < W_MAX * self.beta) {
+                return None;
+            }
+            let w = p * inv_beta;
+            // 1 − e^{−w} = w (1 − w/2 (1 − w/3 (1 − … (1 − w/8)))), innermost first.
+            let nested = [8.0, 7.0, 6.0, 5.0, 4.0, 3.0, 2.0]
+                .iter()
+                .fold(1.0, |t, n: &f64| 1.0 - w * n.recip() * t);
+            let psi = w * nested;
+            let g = c + psi;
+            let step = (p * g - k) / (g + w * (1.0 - psi));
+            p -= step;
+            // H(p) = p g − K is convex with p H''/(2 H') ≤ 1: after a step below 1e-8·p
+            // what remains is below 1e-16·p.
+            if step.abs() <= 1e-8 * p {
+                return Some(p);
+            }
+        }
+        None
     }
 
     /// The root of ϑ(p) = e^s [Pa] by Newton on ln p kept inside a bracket (ϑ decreases
@@ -182,10 +243,9 @@ mod tests {
                 );
                 // The dual number carries the implicit derivative: the same slope, exactly.
                 let d = f.pressure(crate::ad::Dual::<1>::seed(s0, 0));
-                assert_eq!(
-                    (d.re, d.eps[0]),
-                    (f.pressure(s0), -f.effective_bulk_modulus(d.re))
-                );
+                assert_eq!(d.re, f.pressure(s0));
+                let slope = -f.effective_bulk_modulus(d.re);
+                assert!((d.eps[0] / slope - 1.0).abs() < 1e-12, "eps {eps} p {p}");
                 assert!((d.eps[0] / dpds - 1.0).abs() < 1e-4, "eps {eps} p {p}");
             }
         }
@@ -198,12 +258,16 @@ mod tests {
                 beta: 1e9,
                 air_fraction: eps,
             };
-            for p in [2e3, 1e4, 1e5, 2e6, 2e7, 9e7, 4e8] {
+            // A log sweep 1e-6 … 4e8 Pa, across the fast paths' entry conditions.
+            for k in 0..=200 {
+                let p = 1e-6 * (4e14f64).powf(k as f64 / 200.0);
                 let s = f.log_volume(p);
-                let bracketed = f.solve_pressure_bracketed(s, s.exp_m1(), (-eps).ln_1p());
-                let fast = f.solve_pressure(s);
+                let bracketed = f.solve_pressure_bracketed(s, s.exp_m1(), f.ln_liquid());
+                let (fast, _) = f.solve_pressure(s);
+                // What rounding s to f64 leaves undetermined: β·ulp(s), plus p's own digits.
+                let floor = 4e-15 * p + 2.0 * f.beta * s.abs() * f64::EPSILON;
                 assert!(
-                    (fast / bracketed - 1.0).abs() < 4e-15,
+                    (fast - bracketed).abs() < floor,
                     "eps {eps} p {p}: {fast} vs {bracketed}"
                 );
             }
