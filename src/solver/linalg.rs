@@ -8,6 +8,9 @@ pub struct Lu<const N: usize> {
     /// block are never read.
     pub a: [[f64; N]; N],
     perm: [usize; N],
+    /// 1/u_kk: the solves multiply where they would divide (a division's latency sits on
+    /// the back substitution's critical path, once per row).
+    inv_diag: [f64; N],
     n: usize,
 }
 
@@ -16,6 +19,7 @@ impl<const N: usize> Lu<N> {
         Lu {
             a: [[0.0; N]; N],
             perm: [0; N],
+            inv_diag: [0.0; N],
             n: 0,
         }
     }
@@ -48,8 +52,10 @@ impl<const N: usize> Lu<N> {
             self.perm[k] = p;
             let (top, bottom) = a.split_at_mut(k + 1);
             let pivot_row = &top[k];
+            let inv = pivot_row[k].recip();
+            self.inv_diag[k] = inv;
             for row in bottom {
-                let f = row[k] / pivot_row[k];
+                let f = row[k] * inv;
                 row[k] = f;
                 for (x, &y) in row[k + 1..n].iter_mut().zip(&pivot_row[k + 1..n]) {
                     *x -= f * y;
@@ -67,23 +73,21 @@ impl<const N: usize> Lu<N> {
         for (k, &p) in self.perm[..n].iter().enumerate() {
             b.swap(k, p);
         }
-        // Each entry accumulated in a register, the terms in the order j = 0, 1, … (forward)
-        // and j = i + 1, … (backward): the plain loops' rounding, without their bounds checks.
-        for i in 1..n {
-            let (done, rest) = b.split_at_mut(i);
-            let mut v = rest[0];
-            for (&l, &y) in a[i][..i].iter().zip(&*done) {
-                v -= l * y;
+        // By columns: once an entry is known, it is taken out of all the rows below (above)
+        // it at once, so the rows' updates are independent and only one multiply-subtract per
+        // row lies on the critical path (a row-by-row dot product chains all of its terms).
+        for j in 0..n {
+            let y = b[j];
+            for (bi, row) in b[j + 1..].iter_mut().zip(&a[j + 1..]) {
+                *bi -= row[j] * y;
             }
-            rest[0] = v;
         }
-        for i in (0..n).rev() {
-            let (head, tail) = b.split_at_mut(i + 1);
-            let mut v = head[i];
-            for (&u, &y) in a[i][i + 1..n].iter().zip(&*tail) {
-                v -= u * y;
+        for j in (0..n).rev() {
+            let y = b[j] * self.inv_diag[j];
+            b[j] = y;
+            for (bi, row) in b[..j].iter_mut().zip(a) {
+                *bi -= row[j] * y;
             }
-            head[i] = v / a[i][i];
         }
     }
 }
