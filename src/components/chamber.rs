@@ -123,7 +123,14 @@ impl Fluid {
     /// beyond e^{−s}. None when the root is not in that range.
     fn solve_pressure_low(&self, s: f64, e_ms: f64, ln_liquid: f64) -> Option<f64> {
         let (p0, inv_beta) = (P_AIR_REF_PA, self.beta.recip());
-        let c = ((s - ln_liquid) - p0 * inv_beta).exp_m1();
+        let u = (s - ln_liquid) - p0 * inv_beta; // −p_l/β
+        let c = if u.abs() <= 1e-2 {
+            // e^u − 1 = u (1 + u/2 (1 + u/3 (1 + … (1 + u/8)))): the first omitted term,
+            // u⁹/9!, is below 3e-22 of the sum.
+            u * nested_series(u)
+        } else {
+            u.exp_m1()
+        };
         let k = self.air_fraction * p0 * (1.0 + c) * e_ms;
         // p c + p²/β = K, each root in the form free of cancellation.
         let root = (c * c + 4.0 * k * inv_beta).sqrt();
@@ -138,11 +145,7 @@ impl Fluid {
                 return None;
             }
             let w = p * inv_beta;
-            // 1 − e^{−w} = w (1 − w/2 (1 − w/3 (1 − … (1 − w/8)))), innermost first.
-            let nested = [8.0, 7.0, 6.0, 5.0, 4.0, 3.0, 2.0]
-                .iter()
-                .fold(1.0, |t, n: &f64| 1.0 - w * n.recip() * t);
-            let psi = w * nested;
+            let psi = w * nested_series(-w); // 1 − e^{−w} = −(e^{−w} − 1)
             let g = c + psi;
             let step = (p * g - k) / (g + w * (1.0 - psi));
             p -= step;
@@ -204,6 +207,21 @@ impl Fluid {
         }
         q.exp()
     }
+}
+
+/// 1 + u/2 (1 + u/3 (1 + … (1 + u/8))), so that u times it is e^u − 1 to within the
+/// term u⁹/9!: for |u| ≤ 1e-2, 3e-22 of the sum.
+fn nested_series(u: f64) -> f64 {
+    const INV: [f64; 7] = [
+        1.0 / 8.0,
+        1.0 / 7.0,
+        1.0 / 6.0,
+        1.0 / 5.0,
+        0.25,
+        1.0 / 3.0,
+        0.5,
+    ];
+    INV.iter().fold(1.0, |t, &inv_n| 1.0 + u * inv_n * t)
 }
 
 #[cfg(test)]

@@ -34,7 +34,7 @@ impl Orifice {
         let vel = (2.0 * dp.abs() / self.rho).sqrt(); // Bernoulli velocity [m/s]
         let lambda = d_h * vel / self.nu; // eq. 27
         let z = 2.0 * lambda / self.lambda_crit;
-        let th = z.tanh();
+        let th = tanh_nonneg(z);
         let cq = self.cd * th; // eq. 28
         let q = (cq * area * vel).copysign(dp);
         // Q = C_d A sgn(Δp) tanh(k v) v with k = 2 d_h / (ν λ_crit) and v = sqrt(2|Δp|/ρ):
@@ -60,9 +60,35 @@ impl Orifice {
     }
 }
 
+/// tanh z for z ≥ 0 within a few units in the last place, at the cost of one `exp` where
+/// libm's tanh pays an `expm1`: (1 − e^{−2z})/(1 + e^{−2z}) has no cancellation once
+/// e^{−2z} ≤ 1/3; below that libm's own; beyond z ≈ 19.06 tanh rounds to exactly 1.
+fn tanh_nonneg(z: f64) -> f64 {
+    if z > 20.0 {
+        1.0
+    } else if z > 0.55 {
+        let t = (-2.0 * z).exp();
+        (1.0 - t) / (1.0 + t)
+    } else {
+        z.tanh()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_cheaper_tanh_is_libms_to_a_few_ulp() {
+        let mut worst: f64 = 0.0;
+        for k in 0..=20_000 {
+            let z = 30.0 * (k as f64 / 20_000.0).powi(2);
+            let (a, b) = (tanh_nonneg(z), z.tanh());
+            worst = worst.max(if b == 0.0 { a.abs() } else { (a / b - 1.0).abs() });
+        }
+        assert!(worst < 1e-15, "{worst}");
+        assert_eq!(tanh_nonneg(19.1), 19.1f64.tanh());
+    }
 
     const O: Orifice = Orifice {
         cd: 0.6,

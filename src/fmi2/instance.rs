@@ -154,6 +154,15 @@ fn start_values<M: Model>() -> Vec<f64> {
     M::VARIABLES.iter().map(|v| v.start).collect()
 }
 
+/// The value reference of the first non-finite value (the values are indexed by value
+/// reference). The common all-finite case is one branch-free pass the compiler vectorises.
+fn first_non_finite(reals: &[f64]) -> Option<usize> {
+    if reals.iter().fold(true, |ok, v| ok & v.is_finite()) {
+        return None;
+    }
+    reals.iter().position(|v| !v.is_finite())
+}
+
 fn enum_start_values<M: Model>() -> Vec<i32> {
     M::ENUM_VARIABLES.iter().map(|v| v.start).collect()
 }
@@ -531,14 +540,9 @@ impl<M: Model> Instance<M> {
             }
             _ => self.build_model().map(|m| m.outputs(&mut fresh)),
         };
-        let result = computed.and_then(|()| {
-            match M::VARIABLES
-                .iter()
-                .find(|v| !fresh[v.vr as usize].is_finite())
-            {
-                Some(v) => Err(format!("{} = {}", v.name, fresh[v.vr as usize])),
-                None => Ok(()),
-            }
+        let result = computed.and_then(|()| match first_non_finite(&fresh) {
+            Some(vr) => Err(format!("{} = {}", M::VARIABLES[vr].name, fresh[vr])),
+            None => Ok(()),
         });
         if result.is_ok() {
             std::mem::swap(&mut self.reals, &mut fresh);
@@ -723,12 +727,9 @@ impl<M: Model> Instance<M> {
             self.log(Status::Ok, "logEvents", l);
         }
         // Never a NaN with fmi2OK, whatever the model did.
-        if let Some(v) = M::VARIABLES
-            .iter()
-            .find(|v| !self.reals[v.vr as usize].is_finite())
-        {
-            let value = self.reals[v.vr as usize];
-            result = Err(StepFailure(format!("output {} became {value}", v.name)));
+        if let Some(vr) = first_non_finite(&self.reals) {
+            let (name, value) = (M::VARIABLES[vr].name, self.reals[vr]);
+            result = Err(StepFailure(format!("output {name} became {value}")));
         }
         match result {
             Ok(()) => {
