@@ -256,3 +256,39 @@ fn a_system_at_rest_skips_its_steps_and_wakes_on_an_input() {
     assert_eq!(t.inst.do_step(5.0, 2e-3), Status::Ok);
     assert!(t.stats().steps > before);
 }
+
+#[test]
+fn an_fmu_state_taken_in_motion_restores_bit_for_bit() {
+    // A 5 Hz command keeps the spool and piston moving: several internal steps per
+    // communication step, the step size and the Newton matrix's h_W changing on the way. A
+    // restored run takes the very same steps, in this instance (whose scratch factors belong
+    // to a later h_W by then) and in a fresh one.
+    let drive = |s: &mut Sim, t_end: f64| -> Vec<u64> {
+        let mut trace = Vec::new();
+        s.run(t_end, 1e-3, |s| {
+            s.set("u", 0.8 * (2.0 * std::f64::consts::PI * 5.0 * s.t).sin());
+            trace.extend(["y", "p_A", "p_B", "x_v"].map(|n| s.get(n).to_bits()));
+        });
+        trace
+    };
+    let mut s = Sim::new(&[], 1e-6);
+    drive(&mut s, 0.3);
+    let blob = s.inst.save_state();
+    let steps_before = s.stats().steps;
+    let expected = drive(&mut s, 0.45);
+    assert!(
+        s.stats().steps - steps_before > 300,
+        "several internal steps per communication step: {:?}",
+        s.stats()
+    );
+    assert_eq!(s.inst.restore_state(&blob), Ok(()));
+    s.t = 0.3;
+    assert!(drive(&mut s, 0.45) == expected, "rolled back in place");
+    let mut fresh = Sim::new(&[], 1e-6);
+    assert_eq!(fresh.inst.restore_state(&blob), Ok(()));
+    fresh.t = 0.3;
+    assert!(
+        drive(&mut fresh, 0.45) == expected,
+        "restored in a fresh instance"
+    );
+}

@@ -84,7 +84,11 @@ mod tests {
         for k in 0..=20_000 {
             let z = 30.0 * (k as f64 / 20_000.0).powi(2);
             let (a, b) = (tanh_nonneg(z), z.tanh());
-            worst = worst.max(if b == 0.0 { a.abs() } else { (a / b - 1.0).abs() });
+            worst = worst.max(if b == 0.0 {
+                a.abs()
+            } else {
+                (a / b - 1.0).abs()
+            });
         }
         assert!(worst < 1e-15, "{worst}");
         assert_eq!(tanh_nonneg(19.1), 19.1f64.tanh());

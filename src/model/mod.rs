@@ -1138,6 +1138,7 @@ impl Model for ServoCylinder {
         w.u8(self.sys.piston_mode as u8);
         self.sys.valve.save(w);
         w.f64(self.solver.h);
+        w.f64(self.solver.h_w);
         // A Jacobian that overflowed is never used again (the next step recomputes it at the
         // same point): store it as absent so that the blob stays finite and restorable.
         let jac_ok = self.solver.jac.iter().flatten().all(|v| v.is_finite());
@@ -1167,6 +1168,11 @@ impl Model for ServoCylinder {
         let mut valve = self.sys.valve;
         valve.restore(r)?;
         let h = r.finite("step size")?;
+        // NaN (no W yet) or the step size of the W in use.
+        let h_w = r.f64()?;
+        if !(h_w.is_nan() || (h_w.is_finite() && h_w > 0.0)) {
+            return Err(format!("state blob holds an invalid W step size {h_w}"));
+        }
         let jac_age = r.u32()?;
         let mut jac = [[0.0; N_STATES]; N_STATES];
         for row in jac.iter_mut() {
@@ -1212,6 +1218,7 @@ impl Model for ServoCylinder {
         self.sys.piston_mode = piston;
         self.sys.valve = valve;
         self.solver.h = h;
+        self.solver.h_w = h_w;
         self.solver.jac = jac;
         self.solver.jac_age = jac_age;
         (self.rest, self.skipped) = (rest, false);

@@ -86,6 +86,10 @@ pub struct Rosenbrock<const N: usize> {
     /// FMU state, like h.
     pub jac: [[f64; N]; N],
     pub jac_age: u32,
+    /// The step size h_W of the Newton matrix W = I − h_W γ J in use (NaN: none yet): steps
+    /// within [`REUSE_W`] of it keep W. Part of the FMU state, like h, as the steps depend on
+    /// it.
+    pub h_w: f64,
     pub h_max: f64,
     /// Internal-step budget: `max_steps` per `integrate` call plus `max_steps_per_second`
     /// per simulated second — bounded cost on any input, ample for violent scenarios (the
@@ -100,7 +104,17 @@ pub struct Rosenbrock<const N: usize> {
     /// and column r are state idx[r]), so that the step reads it contiguously; rewritten on
     /// entry to `integrate` and with every new Jacobian, not FMU state.
     jac_packed: [[f64; N]; N],
+    /// The h_W the factors in `lu` were formed with, from `jac_packed` over `lu_idx` (NaN:
+    /// none); being a pure function of those, they are refactored, never saved.
+    lu_h: f64,
+    lu_idx: [usize; N],
+    lu_na: usize,
 }
+
+/// Relative change of h within which a step keeps the Newton matrix W = I − h_W γ J it
+/// has: the step is then the W-method with Jacobian approximation A = (h_W/h) J, exactly
+/// (the coupling terms use the same A), and a W-method keeps its order with any A.
+pub const REUSE_W: f64 = 0.2;
 
 /// How an integration ended short of its target.
 #[derive(Debug)]
@@ -115,21 +129,32 @@ impl<const N: usize> Rosenbrock<N> {
             h: 1e-6,
             jac: [[0.0; N]; N],
             jac_age: 0,
+            h_w: f64::NAN,
             h_max: 1e-2,
             max_steps: 50_000,
             max_steps_per_second: 5e5,
             stats: Stats::default(),
             lu: Lu::new(),
             jac_packed: [[0.0; N]; N],
+            lu_h: f64::NAN,
+            lu_idx: [0; N],
+            lu_na: 0,
         }
     }
 
-    /// Copies the active block of `self.jac` into `self.jac_packed`.
+    /// Copies the active block of `self.jac` into `self.jac_packed`; the factors of W no
+    /// longer apply if that changed it or the active states.
     fn pack_jacobian(&mut self, idx: &[usize]) {
+        let mut same = self.lu_na == idx.len() && self.lu_idx[..idx.len()] == *idx;
         for (row, &i) in self.jac_packed.iter_mut().zip(idx) {
             for (p, &j) in row.iter_mut().zip(idx) {
-                *p = self.jac[i][j];
+                let v = self.jac[i][j];
+                same &= p.to_bits() == v.to_bits();
+                *p = v;
             }
+        }
+        if !same {
+            self.lu_h = f64::NAN;
         }
     }
 
@@ -148,6 +173,7 @@ impl<const N: usize> Rosenbrock<N> {
         // written, and the FMU state stores the whole array.
         self.jac.as_flattened_mut().fill(0.0);
         self.stats.jacobians += 1;
+        self.h_w = f64::NAN; // a new Jacobian: W is formed anew at the step's own h
         if sys.jacobian(t, x, &mut self.jac) {
             self.pack_jacobian(idx);
             return;
@@ -204,18 +230,31 @@ impl<const N: usize> Rosenbrock<N> {
     ) -> Option<([f64; N], f64)> {
         let jac = &self.jac_packed;
         let na = idx.len();
-        // Only the moving states enter the Newton matrix: the others have zero rows in J and
-        // zero increments, so W is packed to its active block, into the scratch.
-        let w = &mut self.lu.a;
-        for (r, (w_row, j_row)) in w[..na].iter_mut().zip(jac).enumerate() {
-            for (wc, &j) in w_row[..na].iter_mut().zip(&j_row[..na]) {
-                *wc = -h * GAMMA * j;
+        // Steps near h_W keep it (with none, h_W is NaN and so is the ratio).
+        let near = (h / self.h_w - 1.0).abs() <= REUSE_W;
+        if !near {
+            self.h_w = h;
+        }
+        let h_w = self.h_w;
+        if self.lu_h.to_bits() != h_w.to_bits() {
+            // Only the moving states enter the Newton matrix: the others have zero rows in J
+            // and zero increments, so W is packed to its active block, into the scratch.
+            let w = &mut self.lu.a;
+            for (r, (w_row, j_row)) in w[..na].iter_mut().zip(jac).enumerate() {
+                for (wc, &j) in w_row[..na].iter_mut().zip(&j_row[..na]) {
+                    *wc = -h_w * GAMMA * j;
+                }
+                w_row[r] += 1.0;
             }
-            w_row[r] += 1.0;
+            self.lu_h = f64::NAN;
+            if !self.lu.factor(na) {
+                return None;
+            }
+            self.lu_h = h_w;
+            self.lu_idx[..na].copy_from_slice(idx);
+            self.lu_na = na;
         }
-        if !self.lu.factor(na) {
-            return None;
-        }
+        // W = I − h γ A with A = (h_W/h) J: the coupling terms h A Σ γ_ij k_j take h_W J.
         let lu = &self.lu;
         // The stages in packed coordinates: k[s][r] is the increment of state idx[r].
         let mut k = [[0.0; N]; 4];
@@ -243,11 +282,12 @@ impl<const N: usize> Rosenbrock<N> {
             for (r, &i) in idx.iter().enumerate() {
                 let mut v = f[i];
                 if s > 0 {
-                    v += jac[r][..na]
-                        .iter()
-                        .zip(&coupling[..na])
-                        .map(|(&j, &c)| j * c)
-                        .sum::<f64>();
+                    v += (h_w / h)
+                        * jac[r][..na]
+                            .iter()
+                            .zip(&coupling[..na])
+                            .map(|(&j, &c)| j * c)
+                            .sum::<f64>();
                 }
                 if let Some(ft) = &lin.f_t {
                     v += GAMMA_SUM[s] * h * ft[i];
@@ -509,6 +549,35 @@ mod tests {
         }
         assert!(errs[2] < errs[1] && errs[1] < errs[0], "{errs:?}");
         assert!(errs[2] < 1e-8, "{errs:?}");
+    }
+
+    #[test]
+    fn the_scratch_factors_never_change_a_step() {
+        // Two solvers with the same public state (h, h_W, Jacobian and its age) but different
+        // scratch take bit-identical steps: the factors of W are a function of that state.
+        // Uneven communication intervals make steps near h_W start a new integrate call.
+        let mut a = Rosenbrock::new(1e-6);
+        let (mut t, mut x) = (0.0, [1.0, 1.0]);
+        a.integrate(&mut Linear, &mut t, &mut x, 0.05, &mut None)
+            .unwrap();
+        let mut b = a.clone();
+        let (mut tb, mut xb) = (0.0, [0.3, -2.0]);
+        b.integrate(&mut Linear, &mut tb, &mut xb, 0.7, &mut None)
+            .unwrap(); // other factors in b's scratch
+        (b.h, b.h_w, b.jac, b.jac_age) = (a.h, a.h_w, a.jac, a.jac_age);
+        let (mut reused, mut tb, mut xb) = (0, t, x);
+        for k in 1..200 {
+            let t_end = 0.05 + 0.01 * k as f64 + 1e-3 * (k % 7) as f64;
+            let before = a.stats.steps;
+            let h_w = a.h_w;
+            a.integrate(&mut Linear, &mut t, &mut x, t_end, &mut None)
+                .unwrap();
+            b.integrate(&mut Linear, &mut tb, &mut xb, t_end, &mut None)
+                .unwrap();
+            assert_eq!(x.map(f64::to_bits), xb.map(f64::to_bits), "interval {k}");
+            reused += usize::from(a.stats.steps > before && a.h_w == h_w);
+        }
+        assert!(reused > 10, "W carried into the next call {reused} times");
     }
 
     /// A decaying state beside one that does not move in this configuration.
