@@ -73,9 +73,15 @@ pub struct Stats {
     pub events: u64,
 }
 
-/// Steps a Jacobian is reused for: a W-method keeps its order with an outdated Jacobian;
-/// a rejected step with an outdated one is retried with a fresh one first.
+/// Steps a Jacobian is reused for: a W-method keeps its order with an outdated Jacobian.
 pub const MAX_JACOBIAN_AGE: u32 = 8;
+
+/// Error norm beyond which a rejected step with an outdated Jacobian is retried with a fresh
+/// one before it is shrunk: an outdated Jacobian shows as lost stability, errors far above
+/// the tolerance; a moderate excess is the step size's, which shrinking fixes. Measured on the
+/// position servo (S2, rtol 2.5e-6): retrying every rejection (threshold 1) costs 9 % more
+/// instructions for the same accuracy.
+pub const FRESH_JACOBIAN_ERROR: f64 = 10.0;
 
 #[derive(Clone, Debug)]
 pub struct Rosenbrock<const N: usize> {
@@ -401,7 +407,7 @@ impl<const N: usize> Rosenbrock<N> {
                 if steps > budget {
                     return Err(over_budget(budget, span));
                 }
-                if !fresh && ok.is_none_or(|(_, e)| e > 1.0) {
+                if !fresh && ok.is_none_or(|(_, e)| e > FRESH_JACOBIAN_ERROR) {
                     // Retry the same step with a fresh Jacobian before shrinking it.
                     self.stats.rejected += 1;
                     self.jacobian(sys, *t, x, &lin.f0, &scale, idx);
