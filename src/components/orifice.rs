@@ -60,17 +60,29 @@ impl Orifice {
     }
 }
 
-/// tanh z for z ≥ 0 within a few units in the last place, at the cost of one `exp` where
-/// libm's tanh pays an `expm1`: (1 − e^{−2z})/(1 + e^{−2z}) has no cancellation once
-/// e^{−2z} ≤ 1/3; below that libm's own; beyond z ≈ 19.06 tanh rounds to exactly 1.
+/// tanh z for z ≥ 0 within a few units in the last place, without libm's expm1: its Taylor
+/// polynomial through z¹³ up to z = 0.1 (the first omitted term is below 2e-17 of the sum),
+/// (1 − e^{−2z})/(1 + e^{−2z}) from there (one `exp`, no cancellation worse than 1 − e^{−0.2}),
+/// and exactly 1 beyond z ≈ 19.06, where tanh rounds to 1.
 fn tanh_nonneg(z: f64) -> f64 {
+    // (−1)^k 2^{2k+2} (2^{2k+2} − 1) B_{2k+2} / (2k+2)!, k = 0 … 6.
+    const TAYLOR: [f64; 7] = [
+        1.0,
+        -1.0 / 3.0,
+        2.0 / 15.0,
+        -17.0 / 315.0,
+        62.0 / 2835.0,
+        -1382.0 / 155_925.0,
+        21_844.0 / 6_081_075.0,
+    ];
     if z > 20.0 {
         1.0
-    } else if z > 0.55 {
+    } else if z > 0.1 {
         let t = (-2.0 * z).exp();
         (1.0 - t) / (1.0 + t)
     } else {
-        z.tanh()
+        let z2 = z * z;
+        z * TAYLOR.iter().rev().fold(0.0, |acc, &c| acc * z2 + c)
     }
 }
 

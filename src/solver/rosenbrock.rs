@@ -423,13 +423,13 @@ impl<const N: usize> Rosenbrock<N> {
                 };
                 if err > 1.0 {
                     self.stats.rejected += 1;
-                    self.h = h * (0.9 * err.powf(-1.0 / 3.0)).max(0.2);
+                    self.h = h * (0.9 * err.cbrt().recip()).max(0.2);
                     rejected_h = h;
                     continue;
                 }
                 self.stats.steps += 1;
                 let grow = if err > 0.0 {
-                    (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 5.0)
+                    (0.9 * err.cbrt().recip()).clamp(0.2, 5.0)
                 } else {
                     5.0
                 };
