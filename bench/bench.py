@@ -558,9 +558,13 @@ def report(a, R, ref, refinfo, sweep, matched, cabi, fm, rk4, sp, growth, thr, t
         w(f"| {k}: ≥ 200× faster than the best scipy method at matched accuracy | best scipy: {m} "
           f"{fmt_t(tb)}; FMU (C ABI, rtol {fast['rtol']:g}) {fmt_t(fast['median_s'])} | {ratio:.1f}× faster "
           f"(needs 200×) | {'**met**' if ratio >= 200 else '**not met**'} |")
+    s3m = cabi["S3"][matched["S3"]]
+    rtf_m = sc.S3.t_end / s3m["median_s"]
     w(f"| S3 ≥ 1000× real time in-process | 60 s simulated in {fmt_t(s3['median_s'])} (CPU {fmt_t(s3['cpu_median_s'])}; rtol {DEFAULT_RTOL:g}, "
-      f"error {fmt_e(s3['err'])}) | {rtf:.0f}× real time ({rtf / 1000:.2f} of the target) | "
-      f"{'**met**' if rtf >= 1000 else '**not met**'} |")
+      f"error {fmt_e(s3['err'])}); at the loosest rtol within 0.1 mm ({matched['S3']:g}, error {fmt_e(s3m['err'])}) "
+      f"{fmt_t(s3m['median_s'])} | {rtf:.0f}× real time at the default rtol ({rtf / 1000:.2f} of the target), "
+      f"{rtf_m:.0f}× at matched accuracy | "
+      f"{'**met**' if rtf >= 1000 else '**met at matched accuracy**' if rtf_m >= 1000 else '**not met**'} |")
     med_pair = med(tool["pair"])
     med_rest = med(tool["marg"])
     w(f"| fmi2GetReal + fmi2SetReal ≤ 50 ns (reference C: 17–19 ns) | {med_pair:.1f} ns per pair | "
