@@ -712,7 +712,7 @@ fn main() {
         };
         let _ = writeln!(
             r,
-            "    /// `{}` [{}]: {}",
+            "    /// `{}` \\[{}\\]: {}",
             v.name,
             v.unit,
             v.description.replace('[', "(").replace(']', ")")

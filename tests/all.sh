@@ -8,6 +8,7 @@ cd "$(dirname "$0")/.."
 
 cargo fmt --check
 cargo clippy --release --all-targets -- -D warnings
+RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --lib --quiet   # units in brackets are escaped, \[Pa\]
 cargo fmu --package-only           # target/fmu/ServoCylinder.fmu and target/release/*.so
 cargo test --release
 

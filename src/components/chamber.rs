@@ -9,19 +9,19 @@
 
 use crate::ad::Real;
 
-/// Reference pressure p0 of the air fraction: atmosphere [Pa].
+/// Reference pressure p0 of the air fraction: atmosphere \[Pa\].
 pub const P_AIR_REF_PA: f64 = 1e5;
 
 #[derive(Clone, Copy, Debug)]
 pub struct Fluid {
-    /// Bulk modulus of the air-free liquid β [Pa].
+    /// Bulk modulus of the air-free liquid β \[Pa\].
     pub beta: f64,
-    /// Free-air volume fraction ε at `P_AIR_REF_PA` [1].
+    /// Free-air volume fraction ε at `P_AIR_REF_PA` \[1\].
     pub air_fraction: f64,
 }
 
 impl Fluid {
-    /// Effective bulk modulus β_e(p) [Pa] of the liquid–air mixture at absolute pressure p.
+    /// Effective bulk modulus β_e(p) \[Pa\] of the liquid–air mixture at absolute pressure p.
     pub fn effective_bulk_modulus<T: Real>(&self, p_pa: T) -> T {
         // Guards trial states of the integrator; accepted states always have p > 0.
         let p = p_pa.max(T::cst(1e-6));
@@ -36,7 +36,7 @@ impl Fluid {
         self.effective_bulk_modulus(p_pa) * q_net_m3s / v_m3
     }
 
-    /// ln(1 − ε), the liquid's share of the reference volume in log form [1]: a series for
+    /// ln(1 − ε), the liquid's share of the reference volume in log form \[1\]: a series for
     /// the small fractions of practice (its first omitted term is below 1e-20 of the sum),
     /// saving a logarithm in every pressure evaluation.
     fn ln_liquid(&self) -> f64 {
@@ -48,14 +48,14 @@ impl Fluid {
         }
     }
 
-    /// ϑ(p) − 1, with ϑ the specific volume of the mixture relative to its volume at p0 [1].
+    /// ϑ(p) − 1, with ϑ the specific volume of the mixture relative to its volume at p0 \[1\].
     /// Formed with expm1 so that the small air part keeps its digits next to the liquid's 1.
     fn volume_excess(&self, p_pa: f64) -> f64 {
         let eps = self.air_fraction;
         (self.ln_liquid() - (p_pa - P_AIR_REF_PA) / self.beta).exp_m1() + eps * P_AIR_REF_PA / p_pa
     }
 
-    /// The chamber state the integrator carries: s = ln ϑ(p) [1]. Its rate is the mass
+    /// The chamber state the integrator carries: s = ln ϑ(p) \[1\]. Its rate is the mass
     /// balance ds/dt = −q_net / V — eq. 2.1b,c divided by β_e — so the stiff, strongly
     /// nonlinear β_e(p) leaves the differential equation: near the cavitation floor s moves
     /// like −ln p and a step resolves relative, not absolute, pressure changes.
@@ -68,7 +68,7 @@ impl Fluid {
         -q_net_m3s / v_m3
     }
 
-    /// The pressure [Pa] of state s: the root of ϑ(p) = e^s. Its derivative is that of the
+    /// The pressure \[Pa\] of state s: the root of ϑ(p) = e^s. Its derivative is that of the
     /// implicit function, dp/ds = ϑ/ϑ'(p) = −β_e(p), not that of the Newton iterations; at
     /// the root the liquid's part of ϑ is e^s − ε p0/p, so β_e needs no further exponential.
     pub fn pressure<T: Real>(&self, s: T) -> T {
@@ -79,7 +79,7 @@ impl Fluid {
         })
     }
 
-    /// The root of ϑ(p) = e^s [Pa], and e^{−s}. With a = ε p0 e^{−s}, the root is
+    /// The root of ϑ(p) = e^s \[Pa\], and e^{−s}. With a = ε p0 e^{−s}, the root is
     /// p = p_l + δ, p_l the liquid's own root and δ = −β ln(1 − a/p) the air's correction.
     /// Where that correction is small beside p (the loaded chamber) δ comes from series in
     /// closed form, with one division and no transcendental function beyond e^{−s}; far below
@@ -115,7 +115,7 @@ impl Fluid {
         (self.solve_pressure_bracketed(s, target, ln_liquid), e_ms)
     }
 
-    /// The root of ϑ(p) = e^s [Pa] where it lies far below β (p < 1e-2 β): the cavitating
+    /// The root of ϑ(p) = e^s \[Pa\] where it lies far below β (p < 1e-2 β): the cavitating
     /// chamber and the transition to it. Dividing ϑ = e^s by the liquid's volume at p = 0
     /// gives p (c + 1 − e^{−p/β}) = K, c = e^{−p_l/β} − 1 (p_l the liquid's own root, < 0 once
     /// the liquid alone cannot fill the volume) and K = ε p0 (1 + c) e^{−s}: Newton on p with
@@ -158,7 +158,7 @@ impl Fluid {
         None
     }
 
-    /// The root of ϑ(p) = e^s [Pa] by Newton on ln p kept inside a bracket (ϑ decreases
+    /// The root of ϑ(p) = e^s \[Pa\] by Newton on ln p kept inside a bracket (ϑ decreases
     /// monotonically from +∞ at p → 0): robust down to the cavitation floor.
     fn solve_pressure_bracketed(&self, s: f64, target: f64, ln_liquid: f64) -> f64 {
         let (eps, p0, beta) = (self.air_fraction, P_AIR_REF_PA, self.beta);

@@ -26,14 +26,14 @@ impl ReferenceFilter {
 /// acceleration a_d for incompressible oil and an ideal valve, given a model of the load.
 #[derive(Clone, Copy, Debug)]
 pub struct Feedforward {
-    /// Piston areas A_a1 (cap), A_a2 (rod) [m²].
+    /// Piston areas A_a1 (cap), A_a2 (rod) \[m²\].
     pub a_a: f64,
     pub a_b: f64,
     /// Valve gains C_vA, C_vB: Q = C_v u sqrt(Δp) [m³/(s·Pa^½)].
     pub cv_a: f64,
     pub cv_b: f64,
-    /// The controller's model of the moving mass [kg], viscous friction [N·s/m] and
-    /// friction level F0 [N] (eq. 2.17).
+    /// The controller's model of the moving mass \[kg\], viscous friction [N·s/m] and
+    /// friction level F0 \[N\] (eq. 2.17).
     pub m: f64,
     pub b: f64,
     pub f0: f64,
@@ -45,8 +45,8 @@ impl Feedforward {
         self.a_a.powi(3) / (self.cv_a * self.cv_a) + self.a_b.powi(3) / (self.cv_b * self.cv_b)
     }
 
-    /// V_f [1] for demand velocity v_d [m/s] and acceleration a_d [m/s²] against supply p_p,
-    /// tank p_t [Pa] and the load f_l [N] (+ opposing extension; the seed's k_s y_d). Eq. 2.21a
+    /// V_f \[1\] for demand velocity v_d [m/s] and acceleration a_d [m/s²] against supply p_p,
+    /// tank p_t \[Pa\] and the load f_l \[N\] (+ opposing extension; the seed's k_s y_d). Eq. 2.21a
     /// for v_d ≥ 0, eq. 2.21b (with the "+" of seed-models.md pitfall 9) for v_d < 0. A demand
     /// the supply cannot drive saturates at full opening in the direction of v_d.
     pub fn command<T: Real>(&self, v_d: T, a_d: T, p_p: T, p_t: T, f_l: T) -> T {
@@ -90,7 +90,7 @@ pub fn saturate_with_anti_windup<T: Real>(raw: T, limit: f64, e: T, integrating:
 }
 
 impl Pid {
-    /// The unsaturated command V_f + V_b [1]; the model clips it to ±1 with
+    /// The unsaturated command V_f + V_b \[1\]; the model clips it to ±1 with
     /// [`saturate_with_anti_windup`] (and watches the limit as an event indicator).
     pub fn raw<T: Real>(&self, v_f: T, e: T, e_int: T, e_dot: T) -> T {
         v_f + e * self.kp + e_int * self.ki + e_dot * self.kd

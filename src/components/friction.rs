@@ -5,9 +5,9 @@ use crate::ad::Real;
 
 #[derive(Clone, Copy, Debug)]
 pub struct Friction {
-    /// Static (breakaway) friction F0 [N].
+    /// Static (breakaway) friction F0 \[N\].
     pub f_s: f64,
-    /// Coulomb friction F_c ≤ F_s [N].
+    /// Coulomb friction F_c ≤ F_s \[N\].
     pub f_c: f64,
     /// Stribeck velocity v_s [m/s].
     pub v_s: f64,
@@ -21,7 +21,7 @@ impl Friction {
         self.f_s > 0.0 || self.f_c > 0.0
     }
 
-    /// Sliding friction [N] opposing motion in direction `dir` (±1; the sign of v except at
+    /// Sliding friction \[N\] opposing motion in direction `dir` (±1; the sign of v except at
     /// the instant of breakaway, where v = 0): F = dir (F_c + (F_s − F_c) e^{−(v/v_s)²}) + b v.
     pub fn sliding<T: Real>(&self, v: T, dir: f64) -> T {
         let r = v / self.v_s;

@@ -11,9 +11,9 @@ use crate::ad::Real;
 /// Fluid and edge constants of an orifice.
 #[derive(Clone, Copy, Debug)]
 pub struct Orifice {
-    /// Turbulent discharge coefficient C_d (seed 002 C_tu = 0.7, seed 000 C_dp = 0.60) [1].
+    /// Turbulent discharge coefficient C_d (seed 002 C_tu = 0.7, seed 000 C_dp = 0.60) \[1\].
     pub cd: f64,
-    /// Critical flow number λ_crit (seed 002: 100) [1].
+    /// Critical flow number λ_crit (seed 002: 100) \[1\].
     pub lambda_crit: f64,
     /// Density ρ [kg/m³].
     pub rho: f64,
@@ -22,8 +22,8 @@ pub struct Orifice {
 }
 
 impl Orifice {
-    /// Volume flow [m³/s] from upstream to downstream through `area` [m²] with hydraulic
-    /// diameter `d_h` [m] under `dp` = p_up − p_down [Pa]; negative when the flow reverses.
+    /// Volume flow [m³/s] from upstream to downstream through `area` \[m²\] with hydraulic
+    /// diameter `d_h` \[m\] under `dp` = p_up − p_down \[Pa\]; negative when the flow reverses.
     /// Its partial derivatives are formed by hand: through √|Δp| the chain rule would give
     /// 0·∞ at Δp = 0, where the true slope is the finite laminar conductance.
     pub fn flow<T: Real>(&self, area_m2: T, d_h_m: T, dp_pa: T) -> T {

@@ -35,16 +35,16 @@ impl PistonMode {
 
 #[derive(Clone, Copy, Debug)]
 pub struct Piston {
-    /// Total moving mass m_a [kg].
+    /// Total moving mass m_a \[kg\].
     pub mass: f64,
-    /// Stroke between the stops [m].
+    /// Stroke between the stops \[m\].
     pub stroke: f64,
     pub friction: Friction,
 }
 
 impl Piston {
     /// (dy/dt, dv/dt, friction force) in `mode` for velocity `v` and applied force `f_app`
-    /// [N] (= p_A A_A − p_B A_B − F_ext, positive extending).
+    /// \[N\] (= p_A A_A − p_B A_B − F_ext, positive extending).
     pub fn motion<T: Real>(&self, mode: PistonMode, v: T, f_app: T) -> (T, T, T) {
         match mode {
             PistonMode::SlidingPos | PistonMode::SlidingNeg => {

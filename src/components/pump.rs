@@ -16,7 +16,7 @@ pub struct Pump {
 
 impl Pump {
     /// Delivered flow [m³/s] at stroke fraction `stroke` ∈ [0, 1] against the pressure rise
-    /// `dp` = p_out − p_in [Pa]: Q = ε D n − C_leak Δp (the ideal pump has C_leak = 0).
+    /// `dp` = p_out − p_in \[Pa\]: Q = ε D n − C_leak Δp (the ideal pump has C_leak = 0).
     pub fn flow<T: Real>(&self, stroke: T, dp_pa: T) -> T {
         stroke * self.displacement * self.speed - dp_pa * self.c_leak
     }
@@ -25,11 +25,11 @@ impl Pump {
 /// The pressure compensator of a variable-displacement pump.
 #[derive(Clone, Copy, Debug)]
 pub struct Compensator {
-    /// Pressure up to which the pump runs at full displacement [Pa].
+    /// Pressure up to which the pump runs at full displacement \[Pa\].
     pub p_cut_in: f64,
-    /// Pressure at which the displacement reaches zero [Pa].
+    /// Pressure at which the displacement reaches zero \[Pa\].
     pub p_cut_off: f64,
-    /// Time constant of the stroking (swash-plate) dynamics [s].
+    /// Time constant of the stroking (swash-plate) dynamics \[s\].
     pub tau: f64,
 }
 

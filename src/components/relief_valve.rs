@@ -6,16 +6,16 @@ use crate::ad::Real;
 
 #[derive(Clone, Copy, Debug)]
 pub struct ReliefValve {
-    /// Cracking pressure [Pa].
+    /// Cracking pressure \[Pa\].
     pub p_crack: f64,
     /// Pressure–flow gradient above cracking [m³/(s·Pa)].
     pub gradient: f64,
-    /// Opening time constant [s].
+    /// Opening time constant \[s\].
     pub tau: f64,
 }
 
 impl ReliefValve {
-    /// Opening state s [Pa]: the overpressure the poppet has followed so far. ds/dt [Pa/s].
+    /// Opening state s \[Pa\]: the overpressure the poppet has followed so far. ds/dt [Pa/s].
     pub fn opening_rate<T: Real>(&self, s_pa: T, p_pa: T) -> T {
         ((p_pa - self.p_crack).max(T::cst(0.0)) - s_pa) / self.tau
     }

@@ -3,7 +3,7 @@
 
 use crate::ad::Real;
 
-/// Natural frequency ω [rad/s], damping ratio ζ [1], stroke limit x_max [m].
+/// Natural frequency ω [rad/s], damping ratio ζ \[1\], stroke limit x_max \[m\].
 #[derive(Clone, Copy, Debug)]
 pub struct SpoolDynamics {
     pub omega: f64,
@@ -12,7 +12,7 @@ pub struct SpoolDynamics {
 }
 
 impl SpoolDynamics {
-    /// Commanded position [m] for a normalised command u ∈ [−1, 1].
+    /// Commanded position \[m\] for a normalised command u ∈ [−1, 1].
     pub fn reference<T: Real>(&self, u: T) -> T {
         u * self.x_max
     }

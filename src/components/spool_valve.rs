@@ -10,16 +10,16 @@ use crate::ad::Real;
 
 #[derive(Clone, Copy, Debug)]
 pub struct SpoolValve {
-    /// Area gradient of P→A and A→T [m].
+    /// Area gradient of P→A and A→T \[m\].
     pub w_a: f64,
-    /// Area gradient of P→B and B→T [m].
+    /// Area gradient of P→B and B→T \[m\].
     pub w_b: f64,
-    /// Overlaps of P→A, A→T, P→B, B→T [m] (negative = underlap).
+    /// Overlaps of P→A, A→T, P→B, B→T \[m\] (negative = underlap).
     pub overlap_pa: f64,
     pub overlap_at: f64,
     pub overlap_pb: f64,
     pub overlap_bt: f64,
-    /// Radial clearance c_r [m].
+    /// Radial clearance c_r \[m\].
     pub c_r: f64,
     pub orifice: Orifice,
 }
@@ -34,7 +34,7 @@ pub struct PortFlows<T = f64> {
 }
 
 impl SpoolValve {
-    /// Flow area [m²] and hydraulic diameter [m] of an edge of width `w` opened by `s`
+    /// Flow area \[m²\] and hydraulic diameter \[m\] of an edge of width `w` opened by `s`
     /// (s = x − lap, negative when closed): A = w sqrt(max(s,0)² + c_r²) (eq. 2.2a) — a closed
     /// edge keeps the clearance gap w·c_r (C6); d_h = 4A / perimeter of the w × h slot.
     pub fn edge<T: Real>(&self, w_m: f64, opening_m: T) -> (T, T) {
@@ -48,7 +48,7 @@ impl SpoolValve {
         self.orifice.flow(area, d_h, dp_pa)
     }
 
-    /// Flows into A and B for spool position `x_v` [m] and the port pressures [Pa]. Each edge
+    /// Flows into A and B for spool position `x_v` \[m\] and the port pressures \[Pa\]. Each edge
     /// sees its own upstream and downstream pressure (pitfall 3 of seed-models.md).
     pub fn flows<T: Real>(&self, x_v: T, p_s: T, p_t: T, p_a: T, p_b: T) -> PortFlows<T> {
         let q_pa = self.edge_flow(self.w_a, x_v - self.overlap_pa, p_s - p_a);

@@ -1,6 +1,6 @@
 //! The FMI 2.0 C ABI: the 34 common and co-simulation functions and the 10 of model
 //! exchange. The only module with
-//! `unsafe`. Every function body runs inside [`guard`] or [`with_instance`]: pointers are
+//! `unsafe`. Every function body runs inside `guard` or `with_instance`: pointers are
 //! checked, panics are caught and turned into fmi2Error, and the instance's state-mask checks
 //! and logging live in `instance.rs`.
 

@@ -787,7 +787,7 @@ impl<M: Model> Instance<M> {
         w.finish(M::INSTANTIATION_TOKEN)
     }
 
-    /// Decodes and checks a blob from [`save_state`] (of this or another instance of the same
+    /// Decodes and checks a blob from [`Self::save_state`] (of this or another instance of the same
     /// model) without touching the instance.
     pub fn decode_state(blob: &[u8]) -> Result<Snapshot<M>, String> {
         let mut r = Reader::open(blob, M::INSTANTIATION_TOKEN)?;
@@ -886,7 +886,7 @@ impl<M: Model> Instance<M> {
         })
     }
 
-    /// Restores a blob from [`save_state`]; on any error the instance is left unchanged.
+    /// Restores a blob from [`Self::save_state`]; on any error the instance is left unchanged.
     pub fn restore_state(&mut self, blob: &[u8]) -> Result<(), String> {
         let s = Self::decode_state(blob)?;
         self.phase = s.phase.carried_to(self.interface);

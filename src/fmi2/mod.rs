@@ -82,7 +82,7 @@ pub struct Variant {
     /// (Integer value reference, value) set at instantiation.
     pub enums: &'static [(u32, i32)],
     pub model_description: &'static str,
-    /// Its DefaultExperiment's stop time [s].
+    /// Its DefaultExperiment's stop time \[s\].
     pub stop_time: f64,
 }
 
@@ -231,7 +231,7 @@ pub trait Model: Sized + Send + 'static {
     /// Takes new input values (and first derivatives, NaN where none was given) between
     /// steps, so that outputs read before the next step reflect them.
     fn set_inputs(&mut self, reals: &[f64], input_rates: &[f64]);
-    /// Current model time [s].
+    /// Current model time \[s\].
     fn time(&self) -> f64;
     /// Advances from `time()` to `t_end` with the inputs found in `reals`, moving linearly at
     /// `input_rates` (by value reference; NaN where the master gave no derivative). `event` is
@@ -248,7 +248,7 @@ pub trait Model: Sized + Send + 'static {
     fn outputs_unchanged(&self) -> bool;
     // Model exchange: the master integrates the states; the model's modes stay frozen between
     // events, so within continuous time the derivatives are smooth functions of (t, x).
-    /// Sets the model time [s] (fmi2SetTime); finite, checked by the caller.
+    /// Sets the model time \[s\] (fmi2SetTime); finite, checked by the caller.
     fn set_time(&mut self, t: f64);
     /// Copies the continuous states into `x` (`STATES.len()` long).
     fn continuous_states(&self, x: &mut [f64]);

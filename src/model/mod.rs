@@ -20,20 +20,20 @@ use valve::{gather, scatter, with_member, Valve};
 use variables::{indicator, state, vr};
 
 // State indices, from the state table of modelDescription/variables.txt (units there).
-/// Spool position [m] and velocity [m/s].
+/// Spool position \[m\] and velocity [m/s].
 pub const X_V: usize = state::SPOOL_X;
 pub const V_V: usize = state::SPOOL_V;
 /// Chamber states s = ln ϑ(p) (the mixture's log specific volume, see chamber.rs).
 pub const S_A: usize = state::CHAMBER_A_S;
 pub const S_B: usize = state::CHAMBER_B_S;
-/// Piston position [m] and velocity [m/s].
+/// Piston position \[m\] and velocity [m/s].
 pub const Y: usize = state::PISTON_Y;
 pub const V: usize = state::PISTON_V;
-/// Supply-volume state s = ln ϑ(p), relief-valve opening [Pa], pump stroke fraction [1].
+/// Supply-volume state s = ln ϑ(p), relief-valve opening \[Pa\], pump stroke fraction \[1\].
 pub const S_SUP: usize = state::SUPPLY_S;
 pub const X_REL: usize = state::RELIEF_X;
 pub const STROKE: usize = state::PUMP_STROKE;
-/// Controller integrator ∫e [m·s], filtered demand y_d [m] and its rate v_d [m/s].
+/// Controller integrator ∫e [m·s], filtered demand y_d \[m\] and its rate v_d [m/s].
 pub const E_INT: usize = state::CONTROL_E_INT;
 pub const Y_D: usize = state::CONTROL_Y_D;
 pub const V_D: usize = state::CONTROL_V_D;
@@ -52,16 +52,16 @@ const EVENT_LOOKAHEAD_S: f64 = 1e-9;
 /// Input values at one instant (on f64, or on dual numbers moving with input seeds).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Inputs<T = f64> {
-    /// Valve command [1].
+    /// Valve command \[1\].
     pub u: T,
-    /// External force, positive pushing the rod in [N].
+    /// External force, positive pushing the rod in \[N\].
     pub f_ext: T,
-    /// Supply and tank pressure [Pa].
+    /// Supply and tank pressure \[Pa\].
     pub p_s: T,
     pub p_t: T,
-    /// Position demand [m].
+    /// Position demand \[m\].
     pub y_ref: T,
-    /// Imposed rod position [m] and velocity [m/s] (motion_input causality).
+    /// Imposed rod position \[m\] and velocity [m/s] (motion_input causality).
     pub y_in: T,
     pub v_in: T,
 }
@@ -190,7 +190,7 @@ pub struct ModeSwitch {
     /// A valve member other than the ideal servovalve switched (a stop or a drive phase).
     valve: bool,
     piston: (PistonMode, PistonMode),
-    /// Piston position [m] and applied force [N] at the switch.
+    /// Piston position \[m\] and applied force \[N\] at the switch.
     y: f64,
     f_app: f64,
 }
@@ -225,21 +225,21 @@ impl std::fmt::Display for ModeSwitch {
 struct Point<T = f64> {
     /// The inputs at this instant.
     i: Inputs<T>,
-    /// Chamber pressures [Pa].
+    /// Chamber pressures \[Pa\].
     p_a: T,
     p_b: T,
-    /// Piston position [m] and velocity [m/s]: the states, or the imposed motion.
+    /// Piston position \[m\] and velocity [m/s]: the states, or the imposed motion.
     y: T,
     v: T,
-    /// Pressure at port P [Pa].
+    /// Pressure at port P \[Pa\].
     p_sup: T,
-    /// The valve's four port pressures [Pa].
+    /// The valve's four port pressures \[Pa\].
     ports: Ports<T>,
-    /// Valve command applied [1] and the integrator rate of the controller [m].
+    /// Valve command applied \[1\] and the integrator rate of the controller \[m\].
     u: T,
     e_rate: T,
-    /// Closed loop: the controller output before its limit, in units of the limit [1], and
-    /// the position error it integrates [m] (0 in open loop).
+    /// Closed loop: the controller output before its limit, in units of the limit \[1\], and
+    /// the position error it integrates \[m\] (0 in open loop).
     u_raw: T,
     e: T,
     /// Demand acceleration of the reference filter [m/s²].
@@ -248,7 +248,7 @@ struct Point<T = f64> {
     q_b: T,
     /// Flow drawn from port P [m³/s].
     q_p: T,
-    /// Net hydraulic minus external force on the piston, + extending [N].
+    /// Net hydraulic minus external force on the piston, + extending \[N\].
     f_app: T,
 }
 
@@ -327,7 +327,7 @@ impl Dynamics {
         }
     }
 
-    /// Friction force [N] at a point: the piston's mode decides (stuck, stop, sliding); an
+    /// Friction force \[N\] at a point: the piston's mode decides (stuck, stop, sliding); an
     /// imposed motion slides in the direction of its velocity.
     fn friction<T: Real>(&self, pt: &Point<T>) -> T {
         if self.p.motion_input {
@@ -397,7 +397,7 @@ impl Dynamics {
     }
 
     /// The main stage of the valve in use (its edges meter the cylinder's flows) and its
-    /// spool's stroke [m].
+    /// spool's stroke \[m\].
     fn main_stage(&self) -> (SpoolValve, f64) {
         match &self.valve {
             Valve::IdealServo => (self.p.valve, self.p.spool.x_max),
@@ -408,7 +408,7 @@ impl Dynamics {
         }
     }
 
-    /// The pressure level of this configuration [Pa], for scales.
+    /// The pressure level of this configuration \[Pa\], for scales.
     fn pressure_scale(&self) -> f64 {
         let p = &self.p;
         match p.supply {
@@ -815,7 +815,7 @@ pub struct ServoCylinder {
 /// 1e-6 of the absolute tolerance.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Rest {
-    /// Its length [s].
+    /// Its length \[s\].
     h: f64,
     inputs: Inputs,
     /// Steps skipped since it was integrated.
@@ -828,7 +828,7 @@ const REST_FRACTION: f64 = 1e-9;
 const REST_SKIPS: u32 = 1000;
 
 impl Rest {
-    /// A step of length `h` [s] with `inputs` repeats this one (the length to 1e-9: t_end − t
+    /// A step of length `h` \[s\] with `inputs` repeats this one (the length to 1e-9: t_end − t
     /// of equal steps differs in its last bits).
     fn repeated_by(&self, h: f64, inputs: &Inputs) -> bool {
         (h - self.h).abs() <= 1e-9 * self.h && *inputs == self.inputs && self.skipped < REST_SKIPS

@@ -20,7 +20,7 @@ use crate::components::valves::pilot_operated::valve::PilotOperatedValve;
 use crate::components::valves::proportional::ProportionalValve;
 use crate::components::valves::solenoid_valve::SolenoidValve;
 
-/// Highest PWM frequency [Hz] of the switching drive: its events bound the cost of a step.
+/// Highest PWM frequency \[Hz\] of the switching drive: its events bound the cost of a step.
 pub const MAX_SWITCHING_PWM_HZ: f64 = 5000.0;
 
 /// What feeds port P.
@@ -65,14 +65,14 @@ pub struct Params {
     pub pump: Pump,
     pub compensator: Compensator,
     pub relief: ReliefValve,
-    /// Supply volume [m³] and its initial pressure [Pa].
+    /// Supply volume \[m³\] and its initial pressure \[Pa\].
     pub v_supply: f64,
     /// Load spring to ground [N/m], relaxed at y = 0.
     pub k_load: f64,
     pub p_supply_start: f64,
     pub pid: Pid,
     pub feedforward: Feedforward,
-    /// Weight of the feedforward [1].
+    /// Weight of the feedforward \[1\].
     pub ff_gain: f64,
     pub filter: ReferenceFilter,
     /// PI on the spool demand: [m/m], [m/(m·s)].
@@ -82,10 +82,10 @@ pub struct Params {
     pub spool: SpoolDynamics,
     pub piston: Piston,
     pub fluid: Fluid,
-    /// Piston areas [m²]: cap side A, rod side B.
+    /// Piston areas \[m²\]: cap side A, rod side B.
     pub a_a: f64,
     pub a_b: f64,
-    /// Chamber volumes at their smallest [m³].
+    /// Chamber volumes at their smallest \[m³\].
     pub v_a0: f64,
     pub v_b0: f64,
     /// Internal leakage coefficient [m³/(s·Pa)].

@@ -1,7 +1,7 @@
 //! The valve family inside the servo model (issue 3): which member drives the cylinder, where
 //! its states sit in the model's state vector, and its discrete state in the FMU state blob.
 //!
-//! Every member is a [`ValveModel`] with `M` states of its own. They live in a fixed superset
+//! Every member is a [`ValveModel`](crate::components::valves::ValveModel) with `M` states of its own. They live in a fixed superset
 //! of the model's state vector: the main spool's position and velocity are always
 //! `spool.x`/`spool.v` (so the output `x_v` means the same for every member), the rest of a
 //! member's states have their own slots (`solenoid.*`, `ehsv.*`, `pilot.*`). A member's index

@@ -86,7 +86,7 @@ pub const FRESH_JACOBIAN_ERROR: f64 = 10.0;
 #[derive(Clone, Debug)]
 pub struct Rosenbrock<const N: usize> {
     pub rtol: f64,
-    /// Step size to try next [s]; part of the FMU state so a restore continues identically.
+    /// Step size to try next \[s\]; part of the FMU state so a restore continues identically.
     pub h: f64,
     /// The Jacobian in use and the number of steps it has served (0: none yet). Part of the
     /// FMU state, like h.

@@ -29,7 +29,7 @@ pub struct Spec {
     pub show_y_d: bool,
     /// Draw q_pump and q_relief (pump supply models).
     pub show_pump: bool,
-    /// valve.x_max [m] of the run, to draw the spool in % of its stroke.
+    /// valve.x_max \[m\] of the run, to draw the spool in % of its stroke.
     pub x_max: f64,
 }
 

@@ -4,9 +4,9 @@
 use super::{Ports, ValveDynamics};
 use crate::ad::{Dual, Real};
 
-/// Scale of the four port pressures [Pa], for their difference steps and the error norm.
+/// Scale of the four port pressures \[Pa\], for their difference steps and the error norm.
 const PORT_SCALE_PA: f64 = 1e6;
-/// Difference step relative to each input's scale [1].
+/// Difference step relative to each input's scale \[1\].
 const REL_STEP: f64 = 1e-6;
 
 /// The outputs dx/dt, q_A, q_B, q_P at `inputs` = the M states, u, p_S, p_T, p_A, p_B.

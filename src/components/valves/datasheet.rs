@@ -29,17 +29,17 @@ use crate::components::spool_valve::SpoolValve;
 pub struct Datasheet {
     /// Rated flow Q_N through the A side at rated current [m³/s].
     pub q_nom: f64,
-    /// Rated valve drop ΔP_N over both lands (70 bar in the Moog catalogues) [Pa].
+    /// Rated valve drop ΔP_N over both lands (70 bar in the Moog catalogues) \[Pa\].
     pub dp_nom: f64,
     /// Null leakage P→T with A, B blocked at supply `p_leak` [m³/s].
     pub q_leak: f64,
-    /// Supply pressure of the leakage figure (tank at 0) [Pa].
+    /// Supply pressure of the leakage figure (tank at 0) \[Pa\].
     pub p_leak: f64,
-    /// Frequency of −90° phase of spool position over command [Hz].
+    /// Frequency of −90° phase of spool position over command \[Hz\].
     pub f_90: f64,
-    /// Frequency where the amplitude ratio falls to −3 dB [Hz].
+    /// Frequency where the amplitude ratio falls to −3 dB \[Hz\].
     pub f_3db: f64,
-    /// Rated current [A]: u = i / i_N.
+    /// Rated current \[A\]: u = i / i_N.
     pub i_rated: f64,
 }
 
@@ -65,14 +65,14 @@ impl Default for Datasheet {
 /// cylinder wants A_B/A_A, seed 000 §2.5) and the fluid/edge constants.
 #[derive(Clone, Copy, Debug)]
 pub struct Design {
-    /// Stroke at rated current [m].
+    /// Stroke at rated current \[m\].
     pub x_max: f64,
-    /// w_B / w_A [1].
+    /// w_B / w_A \[1\].
     pub width_ratio: f64,
     pub orifice: Orifice,
 }
 
-/// Damping ratio ζ [1] of a second-order lag whose amplitude is −3 dB at `r` = f_−3dB/f_−90°;
+/// Damping ratio ζ \[1\] of a second-order lag whose amplitude is −3 dB at `r` = f_−3dB/f_−90°;
 /// None outside 0 < r < √(1 + √2) (no positive ζ reaches it).
 pub fn zeta_from_ratio(r: f64) -> Option<f64> {
     let s = r * r;
@@ -80,7 +80,7 @@ pub fn zeta_from_ratio(r: f64) -> Option<f64> {
     (r > 0.0 && num > 0.0).then(|| (num / (4.0 * s)).sqrt())
 }
 
-/// f_−3dB / f_−90° [1] of a second-order lag with damping ratio `zeta`.
+/// f_−3dB / f_−90° \[1\] of a second-order lag with damping ratio `zeta`.
 pub fn ratio_from_zeta(zeta: f64) -> f64 {
     let a = 1.0 - 2.0 * zeta * zeta;
     (a + (a * a + 1.0).sqrt()).sqrt()
@@ -154,8 +154,8 @@ impl Datasheet {
         Ok((v, spool))
     }
 
-    /// The datasheet figures of a valve: rated flow at the valve drop `dp_nom` [Pa], leakage
-    /// at supply `p_leak` [Pa], current scale `i_rated` [A].
+    /// The datasheet figures of a valve: rated flow at the valve drop `dp_nom` \[Pa\], leakage
+    /// at supply `p_leak` \[Pa\], current scale `i_rated` \[A\].
     pub fn from_geometry(
         v: &SpoolValve,
         s: &SpoolDynamics,
@@ -175,7 +175,7 @@ impl Datasheet {
         }
     }
 
-    /// Normalised command [1] for a coil current `i` [A].
+    /// Normalised command \[1\] for a coil current `i` \[A\].
     pub fn command(&self, i: f64) -> f64 {
         i / self.i_rated
     }

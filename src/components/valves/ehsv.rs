@@ -22,7 +22,7 @@
 //!   chamber equations stay smooth as a drop passes zero;
 //! - the flapper must not reach a nozzle: states with |x_f| ≥ x_f0 are not admissible.
 //!
-//! States: θ [rad], θ̇ [rad/s], P_a, P_b [Pa], x_a [m], ẋ_a [m/s], x_b [m], ẋ_b [m/s].
+//! States: θ \[rad\], θ̇ [rad/s], P_a, P_b \[Pa\], x_a \[m\], ẋ_a [m/s], x_b \[m\], ẋ_b [m/s].
 //!
 //! Default parameters (seed 001 gives only P_s = 75 bar and the 3 mA rated current; no
 //! datasheet gives a pilot's inner figures): a small servovalve sized here by design rules —
@@ -65,50 +65,50 @@ pub struct TorqueMotor {
     pub j_a: f64,
     /// Armature damping B_a [N·m·s/rad].
     pub b_a: f64,
-    /// Pivot-to-nozzle length r [m].
+    /// Pivot-to-nozzle length r \[m\].
     pub r: f64,
-    /// Rated current [A]: u = Δi / i_rated.
+    /// Rated current \[A\]: u = Δi / i_rated.
     pub i_rated: f64,
 }
 
 /// Flapper-nozzle pilot stage and its two chambers.
 #[derive(Clone, Copy, Debug)]
 pub struct Pilot {
-    /// Nozzle diameter d_n [m].
+    /// Nozzle diameter d_n \[m\].
     pub d_n: f64,
-    /// Flapper-nozzle null gap x_f0 [m].
+    /// Flapper-nozzle null gap x_f0 \[m\].
     pub x_f0: f64,
-    /// Fixed-restrictor diameter d_o [m].
+    /// Fixed-restrictor diameter d_o \[m\].
     pub d_o: f64,
     /// Nozzle and restrictor edges (C_qn = C_qo = orifice.cd here).
     pub orifice: Orifice,
-    /// Nozzle return pressure P_c [Pa].
+    /// Nozzle return pressure P_c \[Pa\].
     pub p_c: f64,
-    /// Chamber volumes ∀_a, ∀_b [m³].
+    /// Chamber volumes ∀_a, ∀_b \[m³\].
     pub v_a: f64,
     pub v_b: f64,
-    /// Bulk modulus β [Pa].
+    /// Bulk modulus β \[Pa\].
     pub beta: f64,
 }
 
 /// One boost spool (both are alike).
 #[derive(Clone, Copy, Debug)]
 pub struct BoostSpool {
-    /// End area a_s [m²].
+    /// End area a_s \[m²\].
     pub a_s: f64,
-    /// Mass m_s [kg].
+    /// Mass m_s \[kg\].
     pub m_s: f64,
     /// Each of the two centring springs k_s [N/m].
     pub k_s: f64,
     /// Viscous damping B_s [N·s/m].
     pub b_s: f64,
-    /// Stop [m].
+    /// Stop \[m\].
     pub x_max: f64,
-    /// Jet angle θ_f [rad].
+    /// Jet angle θ_f \[rad\].
     pub jet_angle: f64,
-    /// Velocity coefficient C_v = C_q/C_c [1].
+    /// Velocity coefficient C_v = C_q/C_c \[1\].
     pub c_vel: f64,
-    /// Damping length L_s [m] (positive: stabilising).
+    /// Damping length L_s \[m\] (positive: stabilising).
     pub l_s: f64,
 }
 
@@ -178,18 +178,18 @@ impl Default for Ehsv {
     }
 }
 
-/// A metering edge of one spool: its opening past the lap [m] and its drop [Pa].
+/// A metering edge of one spool: its opening past the lap \[m\] and its drop \[Pa\].
 struct Metering<T> {
     opening: T,
     dp: T,
 }
 
 impl Pilot {
-    /// Restrictor area a_o = π d_o²/4 [m²].
+    /// Restrictor area a_o = π d_o²/4 \[m²\].
     pub fn a_o(&self) -> f64 {
         std::f64::consts::PI * 0.25 * self.d_o * self.d_o
     }
-    /// Nozzle area a_n = π d_n²/4 [m²].
+    /// Nozzle area a_n = π d_n²/4 \[m²\].
     pub fn a_n(&self) -> f64 {
         std::f64::consts::PI * 0.25 * self.d_n * self.d_n
     }
@@ -198,7 +198,7 @@ impl Pilot {
         self.orifice
             .flow(T::cst(self.a_o()), T::cst(self.d_o), p_s - p)
     }
-    /// Outflow through a nozzle with curtain gap `gap` [m] from a chamber at `p` [m³/s]:
+    /// Outflow through a nozzle with curtain gap `gap` \[m\] from a chamber at `p` [m³/s]:
     /// area π d_n·gap, hydraulic diameter 2·gap (an annular slit).
     pub fn nozzle_flow<T: Real>(&self, gap: T, p: T) -> T {
         let gap = gap.max(T::cst(0.0));
@@ -214,7 +214,7 @@ impl Pilot {
         let k = 4.0 * self.d_n * self.x_f0 / (self.d_o * self.d_o);
         p_s / (1.0 + k * k)
     }
-    /// Chamber pressure [Pa] where restrictor inflow equals nozzle outflow at gap `gap`.
+    /// Chamber pressure \[Pa\] where restrictor inflow equals nozzle outflow at gap `gap`.
     pub fn balance_pressure(&self, p_s: f64, gap: f64) -> f64 {
         let net = |p: f64| self.nozzle_flow(gap, p) - self.restrictor_flow(p_s, p);
         bisect(self.p_c, p_s, net).unwrap_or(p_s)
@@ -222,12 +222,12 @@ impl Pilot {
 }
 
 impl Ehsv {
-    /// Torque-motor current [A] for the command u.
+    /// Torque-motor current \[A\] for the command u.
     pub fn current<T: Real>(&self, u: T) -> T {
         u.clamp(-1.0, 1.0) * self.motor.i_rated
     }
 
-    /// Flapper displacement x_f = r θ [m].
+    /// Flapper displacement x_f = r θ \[m\].
     pub fn flapper<T: Real>(&self, theta: T) -> T {
         theta * self.motor.r
     }
@@ -243,7 +243,7 @@ impl Ehsv {
         (f_x - f_y) * self.motor.r
     }
 
-    /// The metering edge open for a spool at `x` [m] on work port pressure `p_w` [Pa]:
+    /// The metering edge open for a spool at `x` \[m\] on work port pressure `p_w` \[Pa\]:
     /// `inlet_positive` = the spool feeds the port from P for x > 0 (spool A), else drains it
     /// to T for x > 0 (spool B).
     fn metering<T: Real>(
@@ -281,7 +281,7 @@ impl Ehsv {
         (i - o, i)
     }
 
-    /// Flow force on a spool along +x [N]: steady jet momentum of each edge, closing it
+    /// Flow force on a spool along +x \[N\]: steady jet momentum of each edge, closing it
     /// (3.10), and the transient damping ρ L_s dQ/dt of the open edges.
     pub fn spool_flow_force<T: Real>(
         &self,
@@ -318,7 +318,7 @@ impl Ehsv {
             .fold(T::cst(-0.0), |sum, f| sum + f) // −0.0: where f64's Sum starts
     }
 
-    /// Net force on a spool [N] at rest or moving (3.9).
+    /// Net force on a spool \[N\] at rest or moving (3.9).
     fn spool_force<T: Real>(
         &self,
         x: T,

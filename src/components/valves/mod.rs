@@ -44,16 +44,16 @@ pub use super::spool_valve::PortFlows;
 use super::spool_valve::SpoolValve;
 use crate::ad::Real;
 
-/// Pressures at the valve's four ports [Pa].
+/// Pressures at the valve's four ports \[Pa\].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ports<T = f64> {
-    /// Supply P [Pa].
+    /// Supply P \[Pa\].
     pub p_s: T,
-    /// Tank T [Pa].
+    /// Tank T \[Pa\].
     pub p_t: T,
-    /// Work port A [Pa].
+    /// Work port A \[Pa\].
     pub p_a: T,
-    /// Work port B [Pa].
+    /// Work port B \[Pa\].
     pub p_b: T,
 }
 
@@ -73,7 +73,7 @@ impl<T: Real> Ports<T> {
 /// servo model's Jacobian comes from automatic differentiation ([`crate::ad`]): the same code
 /// runs on f64 in the simulation. Within a mode (a spool stop, a PWM phase) it is smooth.
 pub trait ValveDynamics<const M: usize> {
-    /// dx/dt of the valve's own states for command `u` [1] in the current mode.
+    /// dx/dt of the valve's own states for command `u` \[1\] in the current mode.
     fn rhs<T: Real>(&self, u: T, ports: &Ports<T>, x: &[T; M], dx: &mut [T; M]);
     /// Flows into A and B and out of P [m³/s].
     fn flows<T: Real>(&self, x: &[T; M], ports: &Ports<T>) -> PortFlows<T>;
@@ -88,10 +88,10 @@ pub trait ValveModel<const M: usize>: ValveDynamics<M> {
     fn rest(&self, ports: &Ports) -> [f64; M];
     /// Magnitude of each state, for absolute tolerances.
     fn scale(&self) -> [f64; M];
-    /// Event functions of the current mode at time `t` [s] (≤ 0 while it holds; a PWM drive
+    /// Event functions of the current mode at time `t` \[s\] (≤ 0 while it holds; a PWM drive
     /// switches on the time).
     fn events(&self, t: f64, u: f64, ports: &Ports, x: &[f64; M], g: &mut dyn FnMut(f64));
-    /// Applies the switching rules at `t` [s] (projecting the state onto a stop); true if the
+    /// Applies the switching rules at `t` \[s\] (projecting the state onto a stop); true if the
     /// mode changed.
     fn settle(&mut self, t: f64, u: f64, ports: &Ports, x: &mut [f64; M]) -> bool;
     /// False for states the physics excludes (e.g. a non-positive pilot pressure).
@@ -129,7 +129,7 @@ pub fn bisect(mut lo: f64, mut hi: f64, f: impl Fn(f64) -> f64) -> Option<f64> {
 }
 
 /// A spool's stop events in `mode` (the rules of spool_dynamics.rs, on the force): free, it
-/// meets ±x_max [m]; held, it leaves when the force at rest `force_at(x)` [N] pulls it away.
+/// meets ±x_max \[m\]; held, it leaves when the force at rest `force_at(x)` \[N\] pulls it away.
 pub fn stop_events(
     mode: SpoolMode,
     x: f64,
@@ -147,7 +147,7 @@ pub fn stop_events(
     }
 }
 
-/// Applies the stop rules to (x [m], v [m/s]): projects onto a stop it reaches, frees it when
+/// Applies the stop rules to (x \[m\], v [m/s]): projects onto a stop it reaches, frees it when
 /// the force at rest pulls it away; returns the new mode.
 pub fn stop_settle(
     mode: SpoolMode,

@@ -23,9 +23,9 @@ pub struct ProportionalValve {
     /// Edge geometry; its four overlaps are set from `deadband` by [`Self::new`].
     pub stage: SpoolValve,
     pub spool: SpoolDynamics,
-    /// Deadband as a fraction of the full command [1] (seed 000: 0.10–0.15; 0 = servovalve).
+    /// Deadband as a fraction of the full command \[1\] (seed 000: 0.10–0.15; 0 = servovalve).
     pub deadband: f64,
-    /// Half-width u_ε of the continuous band of the deadband jump [1]; None = no compensation.
+    /// Half-width u_ε of the continuous band of the deadband jump \[1\]; None = no compensation.
     pub compensation: Option<f64>,
     pub mode: SpoolMode,
 }
@@ -54,7 +54,7 @@ impl ProportionalValve {
         }
     }
 
-    /// Spool reference [m] for the command `u` [1], after the optional deadband jump.
+    /// Spool reference \[m\] for the command `u` \[1\], after the optional deadband jump.
     pub fn reference<T: Real>(&self, u: T) -> T {
         let u = u.clamp(-1.0, 1.0);
         let shaped = match self.compensation {
@@ -71,7 +71,7 @@ impl ProportionalValve {
         self.spool.reference(shaped)
     }
 
-    /// The compensated command d + (1 − d)·a [1] for a command magnitude `a` [1].
+    /// The compensated command d + (1 − d)·a \[1\] for a command magnitude `a` \[1\].
     fn jump<T: Real>(&self, a: T) -> T {
         a * (1.0 - self.deadband) + self.deadband
     }
@@ -90,7 +90,7 @@ impl ValveDynamics<2> for ProportionalValve {
     }
 }
 
-/// States: spool position x_v [m], spool velocity [m/s].
+/// States: spool position x_v \[m\], spool velocity [m/s].
 impl ValveModel<2> for ProportionalValve {
     type Mode = SpoolMode;
     fn mode(&self) -> SpoolMode {
@@ -127,7 +127,7 @@ mod tests {
         with_clearance(deadband, compensation, 0.0)
     }
 
-    /// The valve with radial clearance `c_r` [m] at its edges.
+    /// The valve with radial clearance `c_r` \[m\] at its edges.
     fn with_clearance(deadband: f64, compensation: Option<f64>, c_r: f64) -> ProportionalValve {
         let stage = SpoolValve {
             w_a: 0.012,

@@ -9,7 +9,7 @@
 //! positive along +x. The coil inductance is constant, as (2.13a) has it (the air-gap value
 //! N²μ0A/g0 is the natural choice).
 //!
-//! States: coil currents i1, i2 [A], spool position x [m], velocity v [m/s].
+//! States: coil currents i1, i2 \[A\], spool position x \[m\], velocity v [m/s].
 //!
 //! Default parameters (plausible for a small direct-operated 4/3 valve, chosen here, not from
 //! a datasheet): 1500 turns on a Ø 14 mm pole (1.5 cm²), 3 mm gaps, so k_sol = 2.1·10⁻⁴ N·m²/A²
@@ -30,15 +30,15 @@ pub const MU_0: f64 = 4e-7 * std::f64::consts::PI;
 /// One solenoid of the pair (both are alike) and its coil.
 #[derive(Clone, Copy, Debug)]
 pub struct Solenoid {
-    /// Coil turns N [1].
+    /// Coil turns N \[1\].
     pub turns: f64,
-    /// Air-gap area A_a [m²].
+    /// Air-gap area A_a \[m²\].
     pub area: f64,
-    /// Gap at the centred armature g0 [m].
+    /// Gap at the centred armature g0 \[m\].
     pub g0: f64,
-    /// Coil resistance R [Ω].
+    /// Coil resistance R \[Ω\].
     pub r_coil: f64,
-    /// Coil inductance L [H].
+    /// Coil inductance L \[H\].
     pub l_coil: f64,
 }
 
@@ -47,8 +47,8 @@ impl Solenoid {
     pub fn k_sol(&self) -> f64 {
         self.turns * self.turns * MU_0 * self.area / 2.0
     }
-    /// Pull across a gap `gap` [m] at current `i` [A]: F = M_a² μ_a A_a/(2 g²) = k_sol i²/g²
-    /// [N] (2.10, iron reluctance neglected).
+    /// Pull across a gap `gap` \[m\] at current `i` \[A\]: F = M_a² μ_a A_a/(2 g²) = k_sol i²/g²
+    /// \[N\] (2.10, iron reluctance neglected).
     pub fn force<T: Real>(&self, i: T, gap: T) -> T {
         i * self.k_sol() * i / (gap * gap)
     }
@@ -65,7 +65,7 @@ impl Solenoid {
     pub fn current_rate<T: Real>(&self, v: T, i: T) -> T {
         (v - i * self.r_coil) / self.l_coil
     }
-    /// Largest current [A] at which one solenoid alone, against a spring `k_s` [N/m] and no
+    /// Largest current \[A\] at which one solenoid alone, against a spring `k_s` [N/m] and no
     /// other force, has a steady position: i_c² = 4 k_s g0³ / (27 k_sol), reached at x = g0/3
     /// (from 2.12e; beyond it the armature snaps shut, C17).
     pub fn pull_in_current(&self, k_s: f64) -> f64 {
@@ -78,7 +78,7 @@ impl Solenoid {
 pub enum Drive {
     /// Both coils biased (Fig. 2.6a): V1,2 = V_bias ± u·V_max, currents I ± i (2.11).
     BiSolenoid {
-        /// [V]
+        /// \[V\]
         v_bias: f64,
     },
     /// One solenoid at a time (seed 000 end of §2.3, no bias heating): V1 = max(u, 0)·V_max,
@@ -89,11 +89,11 @@ pub enum Drive {
 /// Flow-force constants (2.4, 2.6).
 #[derive(Clone, Copy, Debug)]
 pub struct FlowForce {
-    /// Velocity coefficient C_vp of the jet (seed 000: 0.98 for rectangular ports) [1].
+    /// Velocity coefficient C_vp of the jet (seed 000: 0.98 for rectangular ports) \[1\].
     pub c_vel: f64,
-    /// Jet angle α to the spool axis [rad].
+    /// Jet angle α to the spool axis \[rad\].
     pub jet_angle: f64,
-    /// Damping lengths of P→A, A→T, P→B, B→T [m], signed: positive stabilises (fluid in the
+    /// Damping lengths of P→A, A→T, P→B, B→T \[m\], signed: positive stabilises (fluid in the
     /// valve chamber accelerated against the spool motion). Seed 000 (2.7b): P→A negative
     /// (−x_pa), B→T positive (+x_bt); A→T and P→B likewise (2.7c).
     pub l_pa: f64,
@@ -107,22 +107,22 @@ pub struct SolenoidValve {
     pub stage: SpoolValve,
     pub solenoid: Solenoid,
     pub drive: Drive,
-    /// Amplifier voltage at full command [V].
+    /// Amplifier voltage at full command \[V\].
     pub v_max: f64,
-    /// Spool and armature mass m_a [kg].
+    /// Spool and armature mass m_a \[kg\].
     pub mass: f64,
     /// Both centring springs together k_s [N/m].
     pub k_s: f64,
     /// Viscous damping [N·s/m].
     pub b: f64,
-    /// Stop [m]; below g0 so a gap never closes.
+    /// Stop \[m\]; below g0 so a gap never closes.
     pub x_max: f64,
     pub flow_force: FlowForce,
     pub mode: SpoolMode,
 }
 
-/// One metering edge at a state: width [m], opening past its lap [m], drop [Pa], the sign of
-/// x that opens it, its damping length [m].
+/// One metering edge at a state: width \[m\], opening past its lap \[m\], drop \[Pa\], the sign of
+/// x that opens it, its damping length \[m\].
 struct Edge<T> {
     w: f64,
     opening: T,
@@ -176,7 +176,7 @@ impl Default for SolenoidValve {
 }
 
 impl SolenoidValve {
-    /// Coil voltages V1, V2 [V] for the command u.
+    /// Coil voltages V1, V2 \[V\] for the command u.
     pub fn voltages<T: Real>(&self, u: T) -> (T, T) {
         let u = u.clamp(-1.0, 1.0);
         let zero = T::cst(0.0);
@@ -188,19 +188,19 @@ impl SolenoidValve {
         }
     }
 
-    /// Steady coil currents [A] for the command u (di/dt = 0 in 2.13a).
+    /// Steady coil currents \[A\] for the command u (di/dt = 0 in 2.13a).
     pub fn steady_currents(&self, u: f64) -> (f64, f64) {
         let (v1, v2) = self.voltages(u);
         (v1 / self.solenoid.r_coil, v2 / self.solenoid.r_coil)
     }
 
-    /// Net solenoid force [N]: solenoid 1 across g0 − x minus solenoid 2 across g0 + x (2.11).
+    /// Net solenoid force \[N\]: solenoid 1 across g0 − x minus solenoid 2 across g0 + x (2.11).
     pub fn magnetic_force<T: Real>(&self, i1: T, i2: T, x: T) -> T {
         let s = &self.solenoid;
         s.force(i1, T::cst(s.g0) - x) - s.force(i2, x + s.g0)
     }
 
-    /// Steady flow force [N] along +x of this valve's edges ([`steady_flow_force`]).
+    /// Steady flow force \[N\] along +x of this valve's edges ([`steady_flow_force`]).
     pub fn steady_flow_force<T: Real>(&self, x: T, p: &Ports<T>) -> T {
         steady_flow_force(&self.stage, &self.flow_force, x, p)
     }
@@ -210,14 +210,14 @@ impl SolenoidValve {
         transient_damping(&self.stage, &self.flow_force, x, p)
     }
 
-    /// Net force on the spool [N] at currents i1, i2, position x, velocity v (2.12a with the
+    /// Net force on the spool \[N\] at currents i1, i2, position x, velocity v (2.12a with the
     /// flow forces as F_e).
     pub fn net_force<T: Real>(&self, i1: T, i2: T, x: T, v: T, p: &Ports<T>) -> T {
         let damping = self.transient_damping(x, p) + self.b;
         self.magnetic_force(i1, i2, x) - x * self.k_s - damping * v + self.steady_flow_force(x, p)
     }
 
-    /// Steady spool position [m] for the command u once the coil and spool transients have
+    /// Steady spool position \[m\] for the command u once the coil and spool transients have
     /// died out: the first root of the static force balance met going out from the centre
     /// (the stable branch; a single solenoid has a second, unstable one, 2.12e), or the stop
     /// if the force pushes all the way there.
@@ -274,7 +274,7 @@ fn edges<T: Real>(v: &SpoolValve, f: &FlowForce, x: T, p: &Ports<T>) -> [Edge<T>
     ]
 }
 
-/// Steady flow force [N] along +x on a four-edge spool: each edge's jet momentum ρ|Q| V_j cos α
+/// Steady flow force \[N\] along +x on a four-edge spool: each edge's jet momentum ρ|Q| V_j cos α
 /// with V_j = C_vp √(2|Δp|/ρ) pushes towards closing that edge (2.4a); in the turbulent limit
 /// 2 C_dp C_vp A Δp cos α with A = w √(s² + c_r²).
 pub fn steady_flow_force<T: Real>(v: &SpoolValve, f: &FlowForce, x: T, p: &Ports<T>) -> T {

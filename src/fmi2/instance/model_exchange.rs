@@ -15,7 +15,7 @@ pub struct EventInfo {
     pub nominals_of_continuous_states_changed: bool,
     pub values_of_continuous_states_changed: bool,
     pub next_event_time_defined: bool,
-    /// [s]; meaningful only when `next_event_time_defined`.
+    /// \[s\]; meaningful only when `next_event_time_defined`.
     pub next_event_time: f64,
 }
 

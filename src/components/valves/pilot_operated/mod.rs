@@ -17,15 +17,15 @@ use std::f64::consts::PI;
 /// reversed supply through the diodes while low until the current is zero.
 #[derive(Clone, Copy, Debug)]
 pub struct Pwm {
-    /// PWM frequency f_p [Hz] (seed 002: 2000 "normally used").
+    /// PWM frequency f_p \[Hz\] (seed 002: 2000 "normally used").
     pub f_p: f64,
-    /// Optocoupler/FET shut-off delay t_d [s] (seed 002: ≈ 26 µs).
+    /// Optocoupler/FET shut-off delay t_d \[s\] (seed 002: ≈ 26 µs).
     pub t_d: f64,
-    /// Supply voltage U_s [V] (not given; 24 V chosen).
+    /// Supply voltage U_s \[V\] (not given; 24 V chosen).
     pub u_s: f64,
-    /// On-phase series resistance R_on (FETs and R0) [Ω] (not given).
+    /// On-phase series resistance R_on (FETs and R0) \[Ω\] (not given).
     pub r_on: f64,
-    /// Off-phase series resistance R_off (diodes and R0) [Ω] (not given).
+    /// Off-phase series resistance R_off (diodes and R0) \[Ω\] (not given).
     pub r_off: f64,
 }
 
@@ -51,7 +51,7 @@ impl Pwm {
             (d_c + self.t_d * self.f_p).min(T::cst(1.0))
         }
     }
-    /// The mean output duty of the averaged drive [1]: (5), but with the jump of t_d·f_p at
+    /// The mean output duty of the averaged drive \[1\]: (5), but with the jump of t_d·f_p at
     /// d_c = 0 spread over 0 < d_c < t_d·f_p (D = 2 d_c there), as a PWM alternating between
     /// periods without and with a shortest pulse averages. Continuous, so a current PI that
     /// settles at zero duty does not chatter on a jump of the averaged voltage.
@@ -65,7 +65,7 @@ impl Pwm {
             self.duty_out(d_c)
         }
     }
-    /// Voltage on the solenoid [V] (7, 8) with the current `i` [A]; `on` = the PWM is high.
+    /// Voltage on the solenoid \[V\] (7, 8) with the current `i` \[A\]; `on` = the PWM is high.
     pub fn voltage<T: Real>(&self, on: bool, i: T) -> T {
         if on {
             T::cst(self.u_s) - i * self.r_on
@@ -85,7 +85,7 @@ fn poly<T: Real>(c: &[f64], x: T) -> T {
 /// The solenoid's fitted model (9)–(24): coil resistance, i_L(λ, x_p) = f3 λ³ + f1 λ, the
 /// dissipative (eddy) branch T_s di_d/dt + i_d = K_s u_L (18 read as a first-order lag,
 /// pitfall 14), and F_m = h3 λ⁶ + h2 λ⁴ + h1 λ². Each coefficient is a polynomial in x_p
-/// [m] (16, 17, 19, 20, 22–24), lowest power first.
+/// \[m\] (16, 17, 19, 20, 22–24), lowest power first.
 ///
 /// The seed's fitted values are in the missing half of its Table 1. The defaults are chosen
 /// so the current step rises in ≈ 50 ms and falls in ≈ 5 ms as in its Fig. 20 (C35): an
@@ -93,15 +93,15 @@ fn poly<T: Real>(c: &[f64], x: T) -> T {
 /// eddy branch with a 1 ms lag, 10 Ω coil, and 300 N/Wb² (≈ 50 N at 2 A); no x_p dependence.
 #[derive(Clone, Copy, Debug)]
 pub struct SolenoidFit {
-    /// Coil resistance R [Ω].
+    /// Coil resistance R \[Ω\].
     pub r: f64,
     /// f1(x_p) = f10 + f11 x_p [A/Wb] (16).
     pub f1: [f64; 2],
     /// f3(x_p) [A/Wb³] (17).
     pub f3: [f64; 4],
-    /// K_s(x_p) [S] (19).
+    /// K_s(x_p) \[S\] (19).
     pub k_s: [f64; 5],
-    /// T_s(x_p) [s] (20).
+    /// T_s(x_p) \[s\] (20).
     pub t_s: [f64; 5],
     /// h1, h2, h3 (x_p) [N/Wb², N/Wb⁴, N/Wb⁶] (22–24).
     pub h: [[f64; 4]; 3],
@@ -121,7 +121,7 @@ impl Default for SolenoidFit {
 }
 
 impl SolenoidFit {
-    /// Energy-restoring current i_L [A] at flux linkage λ [Wb] (15).
+    /// Energy-restoring current i_L \[A\] at flux linkage λ \[Wb\] (15).
     pub fn i_l<T: Real>(&self, lambda: T, x_p: T) -> T {
         poly(&self.f3, x_p) * lambda.powi(3) + poly(&self.f1, x_p) * lambda
     }
@@ -129,7 +129,7 @@ impl SolenoidFit {
     fn di_l<T: Real>(&self, lambda: T, x_p: T) -> T {
         poly(&self.f3, x_p) * 3.0 * lambda * lambda + poly(&self.f1, x_p)
     }
-    /// Flux linkage [Wb] carrying the restoring current `i` [A]: the root of (15), monotone
+    /// Flux linkage \[Wb\] carrying the restoring current `i` \[A\]: the root of (15), monotone
     /// for f1, f3 > 0 (C36), by Newton from the linear guess.
     pub fn flux(&self, i: f64, x_p: f64) -> f64 {
         let mut lambda = i / poly(&self.f1, x_p);
@@ -142,13 +142,13 @@ impl SolenoidFit {
         }
         lambda
     }
-    /// Solenoid force F_m [N] at flux linkage λ (21).
+    /// Solenoid force F_m \[N\] at flux linkage λ (21).
     pub fn force<T: Real>(&self, lambda: T, x_p: T) -> T {
         let l2 = lambda * lambda;
         let [h1, h2, h3] = self.h.map(|c| poly(&c, x_p));
         ((h3 * l2 + h2) * l2 + h1) * l2
     }
-    /// Flux linkage [Wb] ≥ 0 giving the force `f` [N] ≥ 0 (21): F_m is a cubic in λ², monotone
+    /// Flux linkage \[Wb\] ≥ 0 giving the force `f` \[N\] ≥ 0 (21): F_m is a cubic in λ², monotone
     /// for h1, h2, h3 ≥ 0, solved by Newton from its h1 term.
     pub fn flux_for_force(&self, f: f64, x_p: f64) -> f64 {
         let [h1, h2, h3] = self.h.map(|c| poly(&c, x_p));
@@ -173,20 +173,20 @@ pub enum DrivePhase {
     Blocked,
 }
 
-/// The PWM drive and the solenoid as one hybrid sub-model. States: flux linkage λ [Wb],
-/// eddy current i_d [A]. Its discrete state is the phase and the start of the current PWM
+/// The PWM drive and the solenoid as one hybrid sub-model. States: flux linkage λ \[Wb\],
+/// eddy current i_d \[A\]. Its discrete state is the phase and the start of the current PWM
 /// period; the switching instants are events of the time, the current zero an event of the
 /// state.
 #[derive(Clone, Copy, Debug)]
 pub struct PwmSolenoid {
     pub pwm: Pwm,
     pub coil: SolenoidFit,
-    /// Control duty cycle D_c [1] for the coming periods.
+    /// Control duty cycle D_c \[1\] for the coming periods.
     pub d_c: f64,
-    /// Pilot position seen by the fit [m].
+    /// Pilot position seen by the fit \[m\].
     pub x_p: f64,
     pub phase: DrivePhase,
-    /// Start of the PWM period under way [s].
+    /// Start of the PWM period under way \[s\].
     pub t_period: f64,
     /// Averaged over a PWM period instead of switching (see [`Self::averaged_voltage`]): the
     /// phase is then `On` (conducting) or `Blocked`, and the duty follows `d_c` continuously.
@@ -209,8 +209,8 @@ impl PwmSolenoid {
             averaged: false,
         }
     }
-    /// Mean solenoid voltage over a PWM period [V] at control duty `d_c` [1] and current `i`
-    /// [A] while the current conducts all period (its ripple small against its mean):
+    /// Mean solenoid voltage over a PWM period \[V\] at control duty `d_c` \[1\] and current `i`
+    /// \[A\] while the current conducts all period (its ripple small against its mean):
     /// D_out (U_s − R_on i) + (1 − D_out)(−U_s − R_off i) from (7), (8). Below D_out ≈ 1/2
     /// (+ the resistive drop) it drives the current to zero, where the diodes block: the
     /// switching drive then conducts only part of each period with a small, ripple-sized mean
@@ -219,11 +219,11 @@ impl PwmSolenoid {
         let (p, d) = (&self.pwm, self.pwm.averaged_duty_out(d_c));
         d * (T::cst(p.u_s) - i * p.r_on) + (T::cst(1.0) - d) * (T::cst(-p.u_s) - i * p.r_off)
     }
-    /// Coil current i = i_L + i_d [A].
+    /// Coil current i = i_L + i_d \[A\].
     pub fn current<T: Real>(&self, x: &[T; 2]) -> T {
         self.coil.i_l(x[0], T::cst(self.x_p)) + x[1]
     }
-    /// Voltage on the solenoid u_s [V] in the current phase (6–8).
+    /// Voltage on the solenoid u_s \[V\] in the current phase (6–8).
     pub fn voltage<T: Real>(&self, x: &[T; 2]) -> T {
         match self.phase {
             DrivePhase::On => self.pwm.voltage(true, self.current(x)),
@@ -236,7 +236,7 @@ impl PwmSolenoid {
     pub fn rhs<T: Real>(&self, x: &[T; 2], dx: &mut [T; 2]) {
         self.rhs_at_duty(T::cst(self.d_c), x, dx);
     }
-    /// dλ/dt and di_d/dt with the control duty `d_c` [1], which only the averaged drive
+    /// dλ/dt and di_d/dt with the control duty `d_c` \[1\], which only the averaged drive
     /// follows continuously (a valve's current PI makes it a function of the state); the
     /// switching drive's voltage is set by its phase. Driven: u_L = u_s − R i (9, 10). Blocked
     /// (i ≡ 0, the eddy current circulates through the restoring branch): d(i_L + i_d)/dt = 0
@@ -256,11 +256,11 @@ impl PwmSolenoid {
         };
         *dx = [u_l, (u_l * k_s - x[1]) / t_s];
     }
-    /// End of the high time of the period under way [s].
+    /// End of the high time of the period under way \[s\].
     fn t_off(&self) -> f64 {
         self.t_period + self.pwm.duty_out(self.d_c) / self.pwm.f_p
     }
-    /// Starts the periods at `t0` [s]; refuses a time whose resolution (one ulp) exceeds a
+    /// Starts the periods at `t0` \[s\]; refuses a time whose resolution (one ulp) exceeds a
     /// millionth of the period, where the switching instants could not be told apart.
     pub fn start_at(&mut self, t0: f64) -> Result<(), String> {
         let period = 1.0 / self.pwm.f_p;
@@ -277,7 +277,7 @@ impl PwmSolenoid {
         self.t_period = t0;
         Ok(())
     }
-    /// Start of the next period [s].
+    /// Start of the next period \[s\].
     fn t_next(&self) -> f64 {
         self.t_period + 1.0 / self.pwm.f_p
     }
@@ -337,7 +337,7 @@ impl PwmSolenoid {
     }
 }
 
-/// Opening area [m²] of `n_k` U-notches of radius `r_u` [m] opened by `y_m` [m] past their edge
+/// Opening area \[m²\] of `n_k` U-notches of radius `r_u` \[m\] opened by `y_m` \[m\] past their edge
 /// (29): a circular segment up to y = R_u, then the semicircle plus a rectangle 2R_u wide.
 /// Its slope dA/dy is the width of the opening at y, n_k times the chord 2R_u √(s (2 − s))
 /// with s = y/R_u (continuous at y = R_u), given by hand as the segment's acos is not in
@@ -368,11 +368,11 @@ pub struct PilotPorts {
     pub n_at: f64,
     pub n_pb: f64,
     pub n_bt: f64,
-    /// Notch radius R_u [m] (not given; 0.5 mm chosen).
+    /// Notch radius R_u \[m\] (not given; 0.5 mm chosen).
     pub r_u: f64,
-    /// Underlap Δ1 [m].
+    /// Underlap Δ1 \[m\].
     pub delta1: f64,
-    /// Overlap Δ2 [m].
+    /// Overlap Δ2 \[m\].
     pub delta2: f64,
 }
 
@@ -390,7 +390,7 @@ impl Default for PilotPorts {
     }
 }
 
-/// Open areas [m²] of the pilot edges at one position.
+/// Open areas \[m²\] of the pilot edges at one position.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PilotAreas<T = f64> {
     pub pa: T,
@@ -400,7 +400,7 @@ pub struct PilotAreas<T = f64> {
 }
 
 impl PilotPorts {
-    /// Areas at pilot position `x_p` [m] (30): A–T and B–T open at the centre, P–A and P–B
+    /// Areas at pilot position `x_p` \[m\] (30): A–T and B–T open at the centre, P–A and P–B
     /// closed; +x_p closes A–T at Δ1 and opens P–A at Δ2.
     pub fn areas<T: Real>(&self, x_p: T) -> PilotAreas<T> {
         PilotAreas {
@@ -417,14 +417,14 @@ impl PilotPorts {
 pub struct PilotSpring {
     /// Rate of each spring k_p [N/m].
     pub k_p: f64,
-    /// Stroke where one spring is blocked x0 [m].
+    /// Stroke where one spring is blocked x0 \[m\].
     pub x0: f64,
-    /// Force offset F_pk0 beyond x0 [N] (continuous iff F_pk0 = k_p x0).
+    /// Force offset F_pk0 beyond x0 \[N\] (continuous iff F_pk0 = k_p x0).
     pub f_pk0: f64,
 }
 
 impl PilotSpring {
-    /// Restoring force [N] along +x_p of the spring: 2k_p|x|·sgn x inside x0, (k_p|x| +
+    /// Restoring force \[N\] along +x_p of the spring: 2k_p|x|·sgn x inside x0, (k_p|x| +
     /// F_pk0)·sgn x beyond (2, read as pitfall 12 says). Its slope, the rate 2k_p or k_p, is
     /// given by hand: through |x| and copysign the chain rule would give −2k_p at x_p = −0.
     pub fn force<T: Real>(&self, x_p: T) -> T {
@@ -445,15 +445,15 @@ impl PilotSpring {
 /// faster than its edges refill it.
 #[derive(Clone, Copy, Debug)]
 pub struct ControlChambers {
-    /// Volumes V_a, V_b [m³] (seed 002: 1.02·10⁻⁵, 1.17·10⁻⁵).
+    /// Volumes V_a, V_b \[m³\] (seed 002: 1.02·10⁻⁵, 1.17·10⁻⁵).
     pub v_a: f64,
     pub v_b: f64,
-    /// Effective bulk modulus of the air-free oil β_e [Pa] (seed 002: 1.0·10⁹) and the free-air
-    /// fraction at 1 bar [1].
+    /// Effective bulk modulus of the air-free oil β_e \[Pa\] (seed 002: 1.0·10⁹) and the free-air
+    /// fraction at 1 bar \[1\].
     pub fluid: Fluid,
     /// Leakage coefficient C_ep [m³/(s·Pa)] (seed 002: 1.11·10⁻¹³).
     pub c_ep: f64,
-    /// Acting area A_v [m²] (seed 002: 6.16·10⁻⁴).
+    /// Acting area A_v \[m²\] (seed 002: 6.16·10⁻⁴).
     pub a_v: f64,
 }
 
@@ -474,7 +474,7 @@ impl Default for ControlChambers {
 
 impl ControlChambers {
     /// dP_a/dt, dP_b/dt [Pa/s] for pilot inflows q_a, q_b [m³/s], main-spool velocity v_m
-    /// [m/s] and leakage to the drain at `p_drain` [Pa]: q_a = A_v ẋ_m + C_ep (P_a − p_d) +
+    /// [m/s] and leakage to the drain at `p_drain` \[Pa\]: q_a = A_v ẋ_m + C_ep (P_a − p_d) +
     /// (V_a/β) Ṗ_a, q_b = −A_v ẋ_m + C_ep (P_b − p_d) + (V_b/β) Ṗ_b.
     pub fn pressure_rates<T: Real>(
         &self,
@@ -499,7 +499,7 @@ impl ControlChambers {
             ),
         )
     }
-    /// Leakage decay time constants V/(β C_ep) [s] of A and B with the pilot closed.
+    /// Leakage decay time constants V/(β C_ep) \[s\] of A and B with the pilot closed.
     pub fn leak_time_constants(&self) -> (f64, f64) {
         let t = |v: f64| v / (self.fluid.beta * self.c_ep);
         (t(self.v_a), t(self.v_b))

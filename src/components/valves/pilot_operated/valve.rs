@@ -47,39 +47,39 @@ pub const E_IB: usize = 12;
 /// The pilot stage (1), (2), (25)–(31).
 #[derive(Clone, Copy, Debug)]
 pub struct PilotSpool {
-    /// Spool and armature mass m_p [kg].
+    /// Spool and armature mass m_p \[kg\].
     pub mass: f64,
     /// Viscous coefficient b_p [N·s/m].
     pub b: f64,
-    /// Coulomb friction F_pf [N].
+    /// Coulomb friction F_pf \[N\].
     pub f_coulomb: f64,
     pub spring: PilotSpring,
-    /// Stroke x_pmax [m] (2.0 mm from seed 002's percentages).
+    /// Stroke x_pmax \[m\] (2.0 mm from seed 002's percentages).
     pub x_max: f64,
     pub ports: PilotPorts,
     /// Edges with C_tu = 0.7, λ_crit = 100 (seed 002 eq. 28).
     pub orifice: Orifice,
-    /// Hydraulic diameter of an open notch [m] (taken as R_u).
+    /// Hydraulic diameter of an open notch \[m\] (taken as R_u).
     pub d_h: f64,
-    /// Flow angle θ_k [rad].
+    /// Flow angle θ_k \[rad\].
     pub jet_angle: f64,
-    /// Pilot supply (after the reducing valve), absolute [Pa].
+    /// Pilot supply (after the reducing valve), absolute \[Pa\].
     pub p_supply: f64,
 }
 
 /// The main stage (3), (4), (32).
 #[derive(Clone, Copy, Debug)]
 pub struct MainSpool {
-    /// Moving mass M [kg].
+    /// Moving mass M \[kg\].
     pub mass: f64,
     /// Viscous coefficient b_m [N·s/m].
     pub b: f64,
-    /// Spring rate k_m [N/m] and preload F_mk0 [N].
+    /// Spring rate k_m [N/m] and preload F_mk0 \[N\].
     pub k: f64,
     pub f_preload: f64,
-    /// Friction F_mf [N].
+    /// Friction F_mf \[N\].
     pub f_friction: f64,
-    /// Stroke x_mmax [m].
+    /// Stroke x_mmax \[m\].
     pub x_max: f64,
     /// The four main edges (overlap Δm = 0.75 mm, seed 002).
     pub stage: SpoolValve,
@@ -95,7 +95,7 @@ pub struct Control {
     pub kp: f64,
     pub ki: f64,
     pub kd: f64,
-    /// Largest current demand [A].
+    /// Largest current demand \[A\].
     pub i_max: f64,
     /// [1/A], [1/(A·s)]
     pub kp_i: f64,
@@ -113,24 +113,24 @@ pub struct PilotOperatedValve {
     pub control: Control,
     /// Velocity scale of the smoothed Coulomb frictions [m/s].
     pub v_friction: f64,
-    /// Position scale of the smoothed main-spring preload [m].
+    /// Position scale of the smoothed main-spring preload \[m\].
     pub x_preload: f64,
     /// Stop modes of the pilot and the main spool.
     pub mode: (SpoolMode, SpoolMode),
 }
 
 impl PilotOperatedValve {
-    /// Starts both PWM drives' periods at `t0` [s] (see [`PwmSolenoid::start_at`]).
+    /// Starts both PWM drives' periods at `t0` \[s\] (see [`PwmSolenoid::start_at`]).
     pub fn start_at(&mut self, t0: f64) -> Result<(), String> {
         self.drive_a.start_at(t0)?;
         self.drive_b.start_at(t0)
     }
-    /// Main-spool reference [m] for the command u.
+    /// Main-spool reference \[m\] for the command u.
     pub fn reference<T: Real>(&self, u: T) -> T {
         u.clamp(-1.0, 1.0) * self.main.x_max
     }
 
-    /// Current [A] that holds the pilot at the centre of its dead zone, (Δ1 + Δ2)/2, against
+    /// Current \[A\] that holds the pilot at the centre of its dead zone, (Δ1 + Δ2)/2, against
     /// its springs: the static balance of (1) with the chamber ports closed (no flow force) and
     /// the friction left to the PID; solenoid a's fit, the two solenoids being alike.
     pub fn holding_current(&self) -> f64 {
@@ -140,7 +140,7 @@ impl PilotOperatedValve {
         coil.i_l(coil.flux_for_force(pl.spring.force(x_c), x_c), x_c)
     }
 
-    /// Current demands of solenoids a and b [A] and the PID's integrator rate [m] (held while
+    /// Current demands of solenoids a and b \[A\] and the PID's integrator rate \[m\] (held while
     /// the demand saturates outward). The demand is the holding current towards the
     /// reference's side (none at the centre, where the springs centre the pilot) plus the PID,
     /// split by sign. Without the feedforward the integral has to supply the whole holding
@@ -186,7 +186,7 @@ impl PilotOperatedValve {
         (d, rate)
     }
 
-    /// The control duties [1] of drives a and b as they act at state `x`: switching, those
+    /// The control duties \[1\] of drives a and b as they act at state `x`: switching, those
     /// sampled at the last period start; averaged, those the current PIs give now.
     fn acting_duties<T: Real>(&self, u: T, x: &[T; 13]) -> (T, T) {
         if self.drive_a.averaged {
@@ -210,13 +210,13 @@ impl PilotOperatedValve {
         ([x[LAMBDA_A], x[ID_A]], [x[LAMBDA_B], x[ID_B]])
     }
 
-    /// Solenoid currents [A].
+    /// Solenoid currents \[A\].
     pub fn currents<T: Real>(&self, x: &[T; 13]) -> (T, T) {
         let (a, b) = self.drives(x);
         (self.drive_a.current(&a), self.drive_b.current(&b))
     }
 
-    /// Pilot flows into chambers A and B [m³/s] at pilot position x_p, draining to `p_t` [Pa]
+    /// Pilot flows into chambers A and B [m³/s] at pilot position x_p, draining to `p_t` \[Pa\]
     /// (25, 28, 30).
     pub fn pilot_flows<T: Real>(&self, x_p: T, p_a: T, p_b: T, p_t: T) -> (T, T) {
         let pl = &self.pilot;
@@ -229,7 +229,7 @@ impl PilotOperatedValve {
         )
     }
 
-    /// Pilot steady flow force [N] along +x_p (31): 2 C_q cos θ_k A_k |ΔP_k| per edge, closing
+    /// Pilot steady flow force \[N\] along +x_p (31): 2 C_q cos θ_k A_k |ΔP_k| per edge, closing
     /// it (P–A and B–T open towards +x_p, A–T and P–B towards −x_p).
     pub fn pilot_flow_force<T: Real>(&self, x_p: T, p_a: T, p_b: T, p_t: T) -> T {
         let pl = &self.pilot;
@@ -241,7 +241,7 @@ impl PilotOperatedValve {
             * k
     }
 
-    /// Net force on the pilot [N] (1).
+    /// Net force on the pilot \[N\] (1).
     fn pilot_force<T: Real>(&self, x: &[T; 13], x_p: T, v_p: T, p_t: T) -> T {
         let (a, b) = self.drives(x);
         let pl = &self.pilot;
@@ -252,7 +252,7 @@ impl PilotOperatedValve {
             - self.pilot_flow_force(x_p, x[P_A], x[P_B], p_t)
     }
 
-    /// Net force on the main spool [N] (3), (4), (32).
+    /// Net force on the main spool \[N\] (3), (4), (32).
     fn main_force<T: Real>(&self, x: &[T; 13], x_m: T, v_m: T, p: &Ports<T>) -> T {
         let m = &self.main;
         let f_hy = (x[P_A] - x[P_B]) * self.chambers.a_v;
@@ -466,7 +466,7 @@ mod tests {
     /// Outputs compared: dx/dt of the 13 states, then q_a, q_b, q_p.
     const N_OUT: usize = 16;
 
-    /// (u [1], ports [Pa], state) of an input vector laid out as [`N_IN`] says.
+    /// (u \[1\], ports \[Pa\], state) of an input vector laid out as [`N_IN`] says.
     fn unpack<T: Real>(inp: &[T; N_IN]) -> (T, Ports<T>, [T; 13]) {
         let p = Ports {
             p_s: inp[14],
@@ -499,8 +499,8 @@ mod tests {
         pack(dx, v.flows(&x, &p))
     }
 
-    /// Sets the integrators so that the position PID asks for `i_raw` [A] and the current PIs
-    /// of a and b for the duties `d` [1], inside their limits: the loops are smooth there.
+    /// Sets the integrators so that the position PID asks for `i_raw` \[A\] and the current PIs
+    /// of a and b for the duties `d` \[1\], inside their limits: the loops are smooth there.
     fn set_loops(v: &PilotOperatedValve, u: f64, x: &mut [f64; 13], i_raw: f64, d: [f64; 2]) {
         let c = &v.control;
         let x_ref = v.reference(u);
@@ -512,7 +512,7 @@ mod tests {
         x[E_IB] = (d[1] - c.kp_i * (dem_b - i_b)) / c.ki_i;
     }
 
-    /// An operating point: the valve in its modes and drive phases, u [1], ports, state.
+    /// An operating point: the valve in its modes and drive phases, u \[1\], ports, state.
     struct Point {
         name: &'static str,
         valve: PilotOperatedValve,
