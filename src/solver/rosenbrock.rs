@@ -74,7 +74,9 @@ pub struct Stats {
 }
 
 /// Steps a Jacobian is reused for: a W-method keeps its order with an outdated Jacobian.
-pub const MAX_JACOBIAN_AGE: u32 = 8;
+/// Measured (callgrind, with [`FRESH_JACOBIAN_ERROR`]): 16 instead of 8 takes 4–8 % fewer
+/// instructions on S1, S2 and S3 at the same or better accuracy; 32 takes more steps.
+pub const MAX_JACOBIAN_AGE: u32 = 16;
 
 /// Error norm beyond which a rejected step with an outdated Jacobian is retried with a fresh
 /// one before it is shrunk: an outdated Jacobian shows as lost stability, errors far above
