@@ -55,6 +55,66 @@ const GAMMA_SUM: [f64; 4] = [
     GAMMA + GAMMA_IJ[3][0] + GAMMA_IJ[3][1] + GAMMA_IJ[3][2],
 ];
 
+/// The method in the variables u = Γ k (Hairer & Wanner, Solving ODEs II, IV.7), Γ the lower
+/// triangle of γ_ij with γ on its diagonal: a stage is then
+/// (I/(hγ) − A) u_i = f(x + Σ_j a_ij u_j) + Σ_j c_ij u_j / h, with no product by the Jacobian,
+/// and x₁ = x + Σ m_i u_i. (a_ij) = (α_ij) Γ⁻¹, (c_ij) = −Γ⁻¹ below the diagonal, m = b Γ⁻¹,
+/// and the error estimate's weights (b − b̂) Γ⁻¹; formed at compile time.
+struct Transformed {
+    a: [[f64; 4]; 4],
+    c: [[f64; 4]; 4],
+    m: [f64; 4],
+    e: [f64; 4],
+}
+
+const fn transformed() -> Transformed {
+    // Γ⁻¹ by forward substitution on the lower-triangular Γ.
+    let mut g = [[0.0; 4]; 4];
+    let mut i = 0;
+    while i < 4 {
+        g[i][i] = 1.0 / GAMMA;
+        let mut j = 0;
+        while j < i {
+            let mut sum = 0.0;
+            let mut k = j;
+            while k < i {
+                sum += GAMMA_IJ[i][k] * g[k][j];
+                k += 1;
+            }
+            g[i][j] = -sum / GAMMA;
+            j += 1;
+        }
+        i += 1;
+    }
+    let mut t = Transformed {
+        a: [[0.0; 4]; 4],
+        c: [[0.0; 4]; 4],
+        m: [0.0; 4],
+        e: [0.0; 4],
+    };
+    let mut i = 0;
+    while i < 4 {
+        let mut j = 0;
+        while j < 4 {
+            let mut k = 0;
+            while k < 3 {
+                t.a[i][j] += ALPHA[i][k] * g[k][j];
+                k += 1;
+            }
+            if j < i {
+                t.c[i][j] = -g[i][j];
+            }
+            t.m[j] += B[i] * g[i][j];
+            t.e[j] += (B[i] - B_HAT[i]) * g[i][j];
+            j += 1;
+        }
+        i += 1;
+    }
+    t
+}
+
+const TRANSFORMED: Transformed = transformed();
+
 /// The linearisation a step is taken with: time, f(t, x) and ∂f/∂t (if t appears); ∂f/∂x is
 /// the solver's `jac`, read in place.
 struct Linearization<const N: usize> {
@@ -262,56 +322,54 @@ impl<const N: usize> Rosenbrock<N> {
             self.lu_idx[..na].copy_from_slice(idx);
             self.lu_na = na;
         }
-        // W = I − h γ A with A = (h_W/h) J: the coupling terms h A Σ γ_ij k_j take h_W J.
+        // W = I − h γ A with A = (h_W/h) J: I/(hγ) − A = W/(hγ), so u_i = hγ W⁻¹ (…).
         let lu = &self.lu;
-        // The stages in packed coordinates: k[s][r] is the increment of state idx[r].
-        let mut k = [[0.0; N]; 4];
+        let Transformed { a, c, m, e: e_w } = &TRANSFORMED;
+        let (h_gamma, inv_h) = (h * GAMMA, 1.0 / h);
+        // The stages in packed coordinates: u[s][r] belongs to state idx[r].
+        let mut u = [[0.0; N]; 4];
         for s in 0..4 {
             let mut rhs = [0.0; N];
-            let mut coupling = [0.0; N];
             let f = if s == 0 {
                 &lin.f0
             } else {
-                // The inactive states' increments are zero: their arguments stay x.
+                // The inactive states do not move: their arguments stay x.
                 let mut xs = *x;
                 for (r, &i) in idx.iter().enumerate() {
-                    let (mut xi, mut c) = (xs[i], 0.0);
-                    for ((&al, &ga), kj) in ALPHA[s].iter().zip(&GAMMA_IJ[s]).zip(&k[..s]) {
-                        xi += al * kj[r];
-                        c += ga * kj[r];
+                    let mut xi = xs[i];
+                    for (&a_sj, uj) in a[s].iter().zip(&u[..s]) {
+                        xi += a_sj * uj[r];
                     }
-                    (xs[i], coupling[r]) = (xi, c);
+                    xs[i] = xi;
                 }
                 sys.rhs(lin.t + ALPHA_SUM[s] * h, &xs, &mut rhs);
                 self.stats.rhs_evals += 1;
                 &rhs
             };
-            let ks = &mut k[s];
+            let (done, rest) = u.split_at_mut(s);
+            let us = &mut rest[0];
             for (r, &i) in idx.iter().enumerate() {
                 let mut v = f[i];
-                if s > 0 {
-                    v += (h_w / h)
-                        * jac[r][..na]
-                            .iter()
-                            .zip(&coupling[..na])
-                            .map(|(&j, &c)| j * c)
-                            .sum::<f64>();
+                let mut coupling = 0.0;
+                for (&c_sj, uj) in c[s].iter().zip(&*done) {
+                    coupling += c_sj * uj[r];
                 }
+                v += coupling * inv_h;
                 if let Some(ft) = &lin.f_t {
                     v += GAMMA_SUM[s] * h * ft[i];
                 }
-                ks[r] = h * v;
+                us[r] = h_gamma * v;
             }
-            lu.solve(ks);
+            lu.solve(us);
         }
         // The inactive states stay bit-for-bit x.
         let mut xn = *x;
         let mut err = 0.0;
         for (r, &i) in idx.iter().enumerate() {
             let (mut inc, mut e) = (0.0, 0.0);
-            for s in 0..4 {
-                inc += B[s] * k[s][r];
-                e += (B[s] - B_HAT[s]) * k[s][r];
+            for (s, us) in u.iter().enumerate() {
+                inc += m[s] * us[r];
+                e += e_w[s] * us[r];
             }
             xn[i] += inc;
             let sc = self.rtol * (scale[i] + x[i].abs().max(xn[i].abs()));
