@@ -169,7 +169,7 @@ pub struct Rosenbrock<const N: usize> {
     /// step attempt before it is read: not FMU state, so neither saved nor restored.
     lu: Lu<N>,
     /// Scratch: `jac` over the active states of the `integrate` call in progress, packed (row
-    /// and column r are state idx[r]), so that the step reads it contiguously; rewritten on
+    /// and column r are state idx[r]), from which W is formed; rewritten on
     /// entry to `integrate` and with every new Jacobian, not FMU state.
     jac_packed: [[f64; N]; N],
     /// The h_W the factors in `lu` were formed with, from `jac_packed` over `lu_idx` (NaN:
@@ -180,8 +180,8 @@ pub struct Rosenbrock<const N: usize> {
 }
 
 /// Relative change of h within which a step keeps the Newton matrix W = I − h_W γ J it
-/// has: the step is then the W-method with Jacobian approximation A = (h_W/h) J, exactly
-/// (the coupling terms use the same A), and a W-method keeps its order with any A.
+/// has: the step is then exactly the W-method with Jacobian approximation A = (h_W/h) J (its
+/// stage matrix I/(hγ) − A is W/(hγ)), and a W-method keeps its order with any A.
 pub const REUSE_W: f64 = 0.2;
 
 /// How an integration ended short of its target.
