@@ -165,8 +165,9 @@ pub struct Rosenbrock<const N: usize> {
     pub max_steps: u64,
     pub max_steps_per_second: f64,
     pub stats: Stats,
-    /// Scratch for the Newton matrix and its factors, rewritten over the active block by every
-    /// step attempt before it is read: not FMU state, so neither saved nor restored.
+    /// Scratch for the Newton matrix and its factors, rewritten over the active block before a
+    /// step reads them whenever h_W, the Jacobian or the active states changed (`lu_h`): not
+    /// FMU state, so neither saved nor restored.
     lu: Lu<N>,
     /// Scratch: `jac` over the active states of the `integrate` call in progress, packed (row
     /// and column r are state idx[r]), from which W is formed; rewritten on
