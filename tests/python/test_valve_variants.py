@@ -85,7 +85,13 @@ def test_variant_runs_in_libcosim_as_in_fmpy(variant):
     assert len(lc["time"]) == len(fp["time"])
     worst = max(np.max(np.abs(lc[o] - fp[o])) / max(np.max(np.abs(fp[o])), 1e-300) for o in OUTS)
     print(f"\n{name}: libcosim vs fmpy over 0..{stop} s, largest difference / peak {worst:.1e}")
-    assert worst < 1e-6
+    # The two masters' communication times differ in the last bits (5.6e-17 s measured: each
+    # sums its own steps). A smooth variant carries that into its outputs at rounding level; the
+    # pilot-operated valve's two 2 kHz PWM drives switch on and off in each of 600 periods, at
+    # instants located to 1e-10 of a step, and the perturbation grows to the level of the
+    # integration tolerance (1.8e-6 of the peak at rtol 1e-6 measured): the same trajectory,
+    # within that tolerance.
+    assert worst < (1e-5 if name == "PilotOperated" else 1e-12)
 
 
 def test_variant_model_exchange_follows_co_simulation(variant):
