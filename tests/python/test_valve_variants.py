@@ -89,8 +89,10 @@ def test_variant_runs_in_libcosim_as_in_fmpy(variant):
     # sums its own steps). A smooth variant carries that into its outputs at rounding level; the
     # pilot-operated valve's two 2 kHz PWM drives switch on and off in each of 600 periods, at
     # instants located to 1e-10 of a step, and the perturbation grows to the level of the
-    # integration tolerance (1.8e-6 of the peak at rtol 1e-6 measured): the same trajectory,
-    # within that tolerance.
+    # integration tolerance: 1.8e-6 of the peak measured at rtol 1e-6, below each run's own
+    # error against rtol 1e-9 (up to 7.5e-6, in v). Which of the step-size and Jacobian
+    # decisions such a perturbation flips is what sets the figure (3e-11 with an earlier
+    # Jacobian policy, at 3× that error).
     assert worst < (1e-5 if name == "PilotOperated" else 1e-12)
 
 
