@@ -94,10 +94,11 @@ impl Fluid {
         if p_liq > 0.0 {
             let inv = p_liq.recip();
             let z0 = a * inv;
-            let rho = beta * z0 * inv; // dδ/dp_l: the slope of the correction
-                                       // With z₀ ≤ 1e-6 and ρ ≤ 1e-4 the start δ₀ = β z₀ (1 + z₀/2)/(1 + ρ) is within
-                                       // ~(ρ² + z₀²)·δ of the root, one chord step (slope 1 + ρ) leaves ~ρ·(ρ + z₀) of
-                                       // that, and every series below stops at a term under 1e-16 of its sum.
+            // ρ = dδ/dp_l, the slope of the correction. With z₀ ≤ 1e-6 and ρ ≤ 1e-4 the start
+            // δ₀ = β z₀ (1 + z₀/2)/(1 + ρ) is within ~(ρ² + z₀²)·δ of the root, one chord step
+            // (slope 1 + ρ) leaves ~ρ·(ρ + z₀) of that, and every series below stops at a term
+            // under 1e-16 of its sum.
+            let rho = beta * z0 * inv;
             if z0 <= 1e-6 && rho <= 1e-4 {
                 let chord = 1.0 - rho * (1.0 - rho * (1.0 - rho * (1.0 - rho))); // 1/(1 + ρ)
                 let delta0 = beta * z0 * (1.0 + 0.5 * z0) * chord;
@@ -119,8 +120,9 @@ impl Fluid {
     /// chamber and the transition to it. Dividing ϑ = e^s by the liquid's volume at p = 0
     /// gives p (c + 1 − e^{−p/β}) = K, c = e^{−p_l/β} − 1 (p_l the liquid's own root, < 0 once
     /// the liquid alone cannot fill the volume) and K = ε p0 (1 + c) e^{−s}: Newton on p with
-    /// the series of 1 − e^{−w}, w = p/β, from the root of its quadratic truncation; one expm1
-    /// beyond e^{−s}. None when the root is not in that range.
+    /// the series of 1 − e^{−w}, w = p/β, from the root of its quadratic truncation; c from
+    /// its series too where |p_l| ≤ 1e-2 β (an expm1 beyond). None when the root is not in
+    /// that range.
     fn solve_pressure_low(&self, s: f64, e_ms: f64, ln_liquid: f64) -> Option<f64> {
         let (p0, inv_beta) = (P_AIR_REF_PA, self.beta.recip());
         let u = (s - ln_liquid) - p0 * inv_beta; // −p_l/β
