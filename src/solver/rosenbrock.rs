@@ -484,13 +484,13 @@ impl<const N: usize> Rosenbrock<N> {
                 };
                 if err > 1.0 {
                     self.stats.rejected += 1;
-                    self.h = h * (0.9 * err.cbrt().recip()).max(0.2);
+                    self.h = h * size_factor(err).max(0.2);
                     rejected_h = h;
                     continue;
                 }
                 self.stats.steps += 1;
                 let grow = if err > 0.0 {
-                    (0.9 * err.cbrt().recip()).clamp(0.2, 5.0)
+                    size_factor(err).clamp(0.2, 5.0)
                 } else {
                     5.0
                 };
@@ -569,6 +569,12 @@ impl<const N: usize> Rosenbrock<N> {
         }
         (hi, x_hi, tries)
     }
+}
+
+/// The step-size ratio that would bring the error norm `err` of an order-2 estimate to 0.9³
+/// of the tolerance: 0.9 err^(−1/3).
+fn size_factor(err: f64) -> f64 {
+    0.9 * err.cbrt().recip()
 }
 
 fn over_budget(budget: u64, span: f64) -> IntegrationFailure {
