@@ -157,7 +157,18 @@ fn start_values<M: Model>() -> Vec<f64> {
 /// The value reference of the first non-finite value (the values are indexed by value
 /// reference). The common all-finite case is one branch-free pass the compiler vectorises.
 fn first_non_finite(reals: &[f64]) -> Option<usize> {
-    if reals.iter().fold(true, |ok, v| ok & v.is_finite()) {
+    // v · 0 is ±0 for a finite v and NaN otherwise, so sums of it stay 0 until a value is not
+    // finite: two instructions per value, in eight independent lanes the compiler vectorises.
+    let mut lanes = [0.0f64; 8];
+    let chunks = reals.chunks_exact(8);
+    let mut sum: f64 = chunks.remainder().iter().map(|v| v * 0.0).sum();
+    for chunk in chunks {
+        for (lane, v) in lanes.iter_mut().zip(chunk) {
+            *lane += v * 0.0;
+        }
+    }
+    sum += lanes.iter().sum::<f64>();
+    if sum == 0.0 {
         return None;
     }
     reals.iter().position(|v| !v.is_finite())
@@ -909,6 +920,22 @@ mod tests {
     use super::*;
 
     use crate::fmi2::{EnumVariable, EventSink, Variable};
+
+    #[test]
+    fn every_non_finite_value_is_found_wherever_it_is() {
+        for n in [0, 1, 7, 8, 9, 214] {
+            let finite: Vec<f64> = (0..n).map(|k| (k as f64 - 3.0) * 1e300).collect();
+            assert_eq!(first_non_finite(&finite), None, "n = {n}");
+            for k in 0..n {
+                for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                    let mut v = finite.clone();
+                    v[k] = bad;
+                    v[n - 1 - (n - 1 - k) / 2] = if k == n - 1 { bad } else { 1.0 };
+                    assert_eq!(first_non_finite(&v), Some(k), "n = {n}, k = {k}, {bad}");
+                }
+            }
+        }
+    }
 
     /// A model whose output turns NaN after t = 0.5 s: the layer must not pass it on as OK.
     struct Faulty {

@@ -1141,10 +1141,10 @@ impl Model for ServoCylinder {
         w.f64(self.solver.h_w);
         // A Jacobian that overflowed is never used again (the next step recomputes it at the
         // same point): store it as absent so that the blob stays finite and restorable.
-        let jac_ok = self.solver.jac.iter().flatten().all(|v| v.is_finite());
+        let jac_ok = self.solver.jac().iter().flatten().all(|v| v.is_finite());
         w.u32(if jac_ok { self.solver.jac_age } else { 0 });
         let zero = [[0.0; N_STATES]; N_STATES];
-        let jac = if jac_ok { &self.solver.jac } else { &zero };
+        let jac = if jac_ok { self.solver.jac() } else { &zero };
         jac.iter().for_each(|row| w.f64s(row));
         // The rest memo, so that a restored run skips (or integrates) exactly the steps the
         // original does.
@@ -1219,7 +1219,7 @@ impl Model for ServoCylinder {
         self.sys.valve = valve;
         self.solver.h = h;
         self.solver.h_w = h_w;
-        self.solver.jac = jac;
+        self.solver.set_jac(jac);
         self.solver.jac_age = jac_age;
         (self.rest, self.skipped) = (rest, false);
         Ok(())

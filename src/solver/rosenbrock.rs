@@ -151,8 +151,8 @@ pub struct Rosenbrock<const N: usize> {
     /// Step size to try next \[s\]; part of the FMU state so a restore continues identically.
     pub h: f64,
     /// The Jacobian in use and the number of steps it has served (0: none yet). Part of the
-    /// FMU state, like h.
-    pub jac: [[f64; N]; N],
+    /// FMU state, like h; read with [`Self::jac`], replaced with [`Self::set_jac`].
+    jac: [[f64; N]; N],
     pub jac_age: u32,
     /// The step size h_W of the Newton matrix W = I − h_W γ J in use (NaN: none yet): steps
     /// within [`REUSE_W`] of it keep W. Part of the FMU state, like h, as the steps depend on
@@ -178,6 +178,8 @@ pub struct Rosenbrock<const N: usize> {
     lu_h: f64,
     lu_idx: [usize; N],
     lu_na: usize,
+    /// `jac` changed since `jac_packed` was copied from it (a restored state): repack.
+    jac_changed: bool,
 }
 
 /// Relative change of h within which a step keeps the Newton matrix W = I − h_W γ J it
@@ -208,7 +210,19 @@ impl<const N: usize> Rosenbrock<N> {
             lu_h: f64::NAN,
             lu_idx: [0; N],
             lu_na: 0,
+            jac_changed: true,
         }
+    }
+
+    /// The Jacobian in use (FMU state).
+    pub fn jac(&self) -> &[[f64; N]; N] {
+        &self.jac
+    }
+
+    /// Replaces the Jacobian in use (restoring an FMU state); the next step packs it anew.
+    pub fn set_jac(&mut self, jac: [[f64; N]; N]) {
+        self.jac = jac;
+        self.jac_changed = true;
     }
 
     /// Copies the active block of `self.jac` into `self.jac_packed`; the factors of W no
@@ -225,6 +239,7 @@ impl<const N: usize> Rosenbrock<N> {
         if !same {
             self.lu_h = f64::NAN;
         }
+        self.jac_changed = false;
     }
 
     /// Writes into `self.jac` the system's own Jacobian at (t, x), or a finite-difference one
@@ -238,9 +253,14 @@ impl<const N: usize> Rosenbrock<N> {
         scale: &[f64; N],
         idx: &[usize],
     ) {
-        // Zeroed once per Jacobian, as the hook's contract says: only the active columns are
-        // written, and the FMU state stores the whole array.
-        self.jac.as_flattened_mut().fill(0.0);
+        // Zeroed once per Jacobian, as the hook's contract says, over the active columns, the
+        // only ones anything writes: the others stay as they were, 0 (the FMU state stores
+        // the whole array).
+        for row in &mut self.jac {
+            for &j in idx {
+                row[j] = 0.0;
+            }
+        }
         self.stats.jacobians += 1;
         self.h_w = f64::NAN; // a new Jacobian: W is formed anew at the step's own h
         if sys.jacobian(t, x, &mut self.jac) {
@@ -285,6 +305,53 @@ impl<const N: usize> Rosenbrock<N> {
         })
     }
 
+    /// Stage `K` of a step of size h (W's factors in `self.lu`): u_K from the stages before
+    /// it, which its inner loops, of constant length K, combine.
+    fn stage<const K: usize, S: HybridSystem<N>>(
+        &mut self,
+        sys: &S,
+        x: &[f64; N],
+        lin: &Linearization<N>,
+        h: f64,
+        idx: &[usize],
+        u: &mut [[f64; N]; 4],
+    ) {
+        let Transformed { a, c, .. } = &TRANSFORMED;
+        let (h_gamma, inv_h) = (h * GAMMA, 1.0 / h);
+        let mut rhs = [0.0; N];
+        let f = if K == 0 {
+            &lin.f0
+        } else {
+            // The inactive states do not move: their arguments stay x.
+            let mut xs = *x;
+            for (r, &i) in idx.iter().enumerate() {
+                let mut xi = xs[i];
+                for j in 0..K {
+                    xi += a[K][j] * u[j][r];
+                }
+                xs[i] = xi;
+            }
+            sys.rhs(lin.t + ALPHA_SUM[K] * h, &xs, &mut rhs);
+            self.stats.rhs_evals += 1;
+            &rhs
+        };
+        let (done, rest) = u.split_at_mut(K);
+        let us = &mut rest[0];
+        for (r, &i) in idx.iter().enumerate() {
+            let mut v = f[i];
+            let mut coupling = 0.0;
+            for j in 0..K {
+                coupling += c[K][j] * done[j][r];
+            }
+            v += coupling * inv_h;
+            if let Some(ft) = &lin.f_t {
+                v += GAMMA_SUM[K] * h * ft[i];
+            }
+            us[r] = h_gamma * v;
+        }
+        self.lu.solve(us);
+    }
+
     /// One step of size h from x with linearisation `lin` and Jacobian `self.jac` (read packed),
     /// over the active states `idx`; returns the new state and the scaled error norm, or None
     /// when the Newton matrix is singular.
@@ -324,45 +391,13 @@ impl<const N: usize> Rosenbrock<N> {
             self.lu_na = na;
         }
         // W = I − h γ A with A = (h_W/h) J: I/(hγ) − A = W/(hγ), so u_i = hγ W⁻¹ (…).
-        let lu = &self.lu;
-        let Transformed { a, c, m, e: e_w } = &TRANSFORMED;
-        let (h_gamma, inv_h) = (h * GAMMA, 1.0 / h);
         // The stages in packed coordinates: u[s][r] belongs to state idx[r].
         let mut u = [[0.0; N]; 4];
-        for s in 0..4 {
-            let mut rhs = [0.0; N];
-            let f = if s == 0 {
-                &lin.f0
-            } else {
-                // The inactive states do not move: their arguments stay x.
-                let mut xs = *x;
-                for (r, &i) in idx.iter().enumerate() {
-                    let mut xi = xs[i];
-                    for (&a_sj, uj) in a[s].iter().zip(&u[..s]) {
-                        xi += a_sj * uj[r];
-                    }
-                    xs[i] = xi;
-                }
-                sys.rhs(lin.t + ALPHA_SUM[s] * h, &xs, &mut rhs);
-                self.stats.rhs_evals += 1;
-                &rhs
-            };
-            let (done, rest) = u.split_at_mut(s);
-            let us = &mut rest[0];
-            for (r, &i) in idx.iter().enumerate() {
-                let mut v = f[i];
-                let mut coupling = 0.0;
-                for (&c_sj, uj) in c[s].iter().zip(&*done) {
-                    coupling += c_sj * uj[r];
-                }
-                v += coupling * inv_h;
-                if let Some(ft) = &lin.f_t {
-                    v += GAMMA_SUM[s] * h * ft[i];
-                }
-                us[r] = h_gamma * v;
-            }
-            lu.solve(us);
-        }
+        self.stage::<0, S>(sys, x, lin, h, idx, &mut u);
+        self.stage::<1, S>(sys, x, lin, h, idx, &mut u);
+        self.stage::<2, S>(sys, x, lin, h, idx, &mut u);
+        self.stage::<3, S>(sys, x, lin, h, idx, &mut u);
+        let Transformed { m, e: e_w, .. } = &TRANSFORMED;
         // The inactive states stay bit-for-bit x.
         let mut xn = *x;
         let mut err = 0.0;
@@ -400,7 +435,10 @@ impl<const N: usize> Rosenbrock<N> {
             na += 1;
         }
         let idx = &packed[..na];
-        self.pack_jacobian(idx);
+        // The packed copy is current unless the Jacobian was replaced or the states changed.
+        if self.jac_changed || self.lu_na != na || self.lu_idx[..na] != *idx {
+            self.pack_jacobian(idx);
+        }
         // Counts a mode switch and tells the listener.
         let record = |switch: Option<S::Switch>, t: f64, stats: &mut Stats, log: &mut EventLog| {
             if let Some(what) = switch {
@@ -637,7 +675,8 @@ mod tests {
         let (mut tb, mut xb) = (0.0, [0.3, -2.0]);
         b.integrate(&mut Linear, &mut tb, &mut xb, 0.7, &mut None)
             .unwrap(); // other factors in b's scratch
-        (b.h, b.h_w, b.jac, b.jac_age) = (a.h, a.h_w, a.jac, a.jac_age);
+        (b.h, b.h_w, b.jac_age) = (a.h, a.h_w, a.jac_age);
+        b.set_jac(a.jac);
         let (mut reused, mut tb, mut xb) = (0, t, x);
         for k in 1..200 {
             let t_end = 0.05 + 0.01 * k as f64 + 1e-3 * (k % 7) as f64;
