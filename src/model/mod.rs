@@ -181,6 +181,19 @@ pub struct Dynamics {
     pub piston_mode: PistonMode,
     /// The valve member in use with its own modes (valve.model).
     pub valve: Valve,
+    /// The last step end's evaluation, for the outputs at the state an integration ends on;
+    /// cleared whenever the inputs or the modes change (a pure cache, not FMU state).
+    end: Option<EndPoint>,
+}
+
+/// The algebraic quantities and derivatives at (t, x), as [`HybridSystem::rhs_and_max_event`]
+/// found them.
+#[derive(Clone, Copy, Debug)]
+struct EndPoint {
+    t: f64,
+    x: [f64; N_STATES],
+    pt: Point,
+    dx: [f64; N_STATES],
 }
 
 /// A mode switch, described only when someone listens (no allocation on the hot path).
@@ -222,6 +235,7 @@ impl std::fmt::Display for ModeSwitch {
 }
 
 /// Algebraic quantities at a state, shared by the derivatives, events and outputs.
+#[derive(Clone, Copy, Debug)]
 struct Point<T = f64> {
     /// The inputs at this instant.
     i: Inputs<T>,
@@ -551,6 +565,7 @@ impl Dynamics {
 
     /// The switching rules at (t, x) whose algebraic quantities are `pt`.
     fn settle_at(&mut self, t: f64, x: &mut [f64; N_STATES], pt: &Point) -> Option<ModeSwitch> {
+        self.end = None; // the modes may change
         let (spool0, piston0) = (self.spool_mode, self.piston_mode);
         let valve_switched = with_member!(&mut self.valve, m, slots => {
             let mut xm = gather(x, slots);
@@ -608,10 +623,17 @@ impl HybridSystem<N_STATES> for Dynamics {
         self.events_at(t, &self.point(t, x), x, g);
     }
 
-    fn rhs_and_max_event(&self, t: f64, x: &[f64; N_STATES], dx: &mut [f64; N_STATES]) -> f64 {
-        // One evaluation of the algebraic quantities (pressures, flows) for both.
+    fn rhs_and_max_event(&mut self, t: f64, x: &[f64; N_STATES], dx: &mut [f64; N_STATES]) -> f64 {
+        // One evaluation of the algebraic quantities (pressures, flows) for both, kept for the
+        // outputs in case the integration ends here.
         let pt = self.point(t, x);
         self.rhs_at(&pt, x, dx);
+        self.end = Some(EndPoint {
+            t,
+            x: *x,
+            pt,
+            dx: *dx,
+        });
         crate::solver::largest(|g| self.events_at(t, &pt, x, g))
     }
 
@@ -847,16 +869,36 @@ impl ServoCylinder {
 
     /// The outputs at (t, x), by value reference.
     fn outputs_at(&self, t: f64, x: &[f64; N_STATES], r: &mut [f64]) {
-        self.outputs_t(self.sys.inputs.at(t), x, r);
+        let same = |a: &[f64; N_STATES]| a.iter().zip(x).all(|(u, v)| u.to_bits() == v.to_bits());
+        match &self.sys.end {
+            // Where the integration ended: its last evaluation, for the same inputs and modes.
+            Some(e) if e.t.to_bits() == t.to_bits() && same(&e.x) => {
+                self.outputs_from(&e.pt, &e.dx, x, r)
+            }
+            _ => self.outputs_t(self.sys.inputs.at(t), x, r),
+        }
     }
 
     /// The outputs (with the state and derivative variables) at inputs `i` and state `x`, by
     /// value reference, on any [`Real`].
     fn outputs_t<T: Real>(&self, i: Inputs<T>, x: &[T; N_STATES], r: &mut [T]) {
+        let pt = self.sys.point_t(i, x);
+        let mut dx = [T::cst(0.0); N_STATES];
+        self.sys.rhs_at(&pt, x, &mut dx);
+        self.outputs_from(&pt, &dx, x, r);
+    }
+
+    /// [`Self::outputs_t`] from the algebraic quantities `pt` and the derivatives `dx` at `x`.
+    fn outputs_from<T: Real>(
+        &self,
+        pt: &Point<T>,
+        dx: &[T; N_STATES],
+        x: &[T; N_STATES],
+        r: &mut [T],
+    ) {
         let sys = &self.sys;
-        let pt = sys.point_t(i, x);
-        let f_f = sys.friction(&pt);
-        let (q_pump, q_relief) = sys.supply_flows(x, &pt);
+        let f_f = sys.friction(pt);
+        let (q_pump, q_relief) = sys.supply_flows(x, pt);
         r[vr::Y] = pt.y;
         r[vr::V] = pt.v;
         r[vr::P_A] = pt.p_a;
@@ -887,8 +929,6 @@ impl ServoCylinder {
                 (i_a, i_b, x[state::PILOT_X_P])
             }
         };
-        let mut dx = [zero; N_STATES];
-        sys.rhs_at(&pt, x, &mut dx);
         let active = sys.active();
         for (k, s) in variables::STATES.iter().enumerate() {
             let d = if active[k] { dx[k] } else { zero };
@@ -960,6 +1000,7 @@ impl Model for ServoCylinder {
             valve: Valve::from_params(&p),
             inputs: InputTrack::from_values(start_time, reals, &vec![f64::NAN; reals.len()]),
             spool_mode: SpoolMode::Free,
+            end: None,
             piston_mode: if p.motion_input {
                 PistonMode::SlidingPos
             } else {
@@ -1013,6 +1054,7 @@ impl Model for ServoCylinder {
 
     fn set_inputs(&mut self, reals: &[f64], input_rates: &[f64]) {
         self.sys.inputs = InputTrack::from_values(self.t, reals, input_rates);
+        self.sys.end = None;
         if self.sys.p.motion_input {
             let pt = self.sys.point(self.t, &self.x);
             (self.x[Y], self.x[V]) = (pt.y, pt.v);
@@ -1217,6 +1259,7 @@ impl Model for ServoCylinder {
         self.sys.spool_mode = spool;
         self.sys.piston_mode = piston;
         self.sys.valve = valve;
+        self.sys.end = None;
         self.solver.h = h;
         self.solver.h_w = h_w;
         self.solver.set_jac(jac);

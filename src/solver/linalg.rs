@@ -28,6 +28,20 @@ impl<const N: usize> Lu<N> {
     /// states there); false when it is singular to working precision or not finite, and the
     /// block then holds no usable factors.
     pub fn factor(&mut self, n: usize) -> bool {
+        // A copy for each small n, as for the solves.
+        macro_rules! by_size {
+            ($($k:literal)*) => {
+                match n {
+                    $($k => self.factor_n($k),)*
+                    n => self.factor_n(n),
+                }
+            };
+        }
+        by_size!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16)
+    }
+
+    #[inline(always)]
+    fn factor_n(&mut self, n: usize) -> bool {
         let a = &mut self.a[..n];
         self.n = n;
         for k in 0..n {
@@ -68,7 +82,21 @@ impl<const N: usize> Lu<N> {
     /// Solves A x = b in place for the leading n entries of b, with the factors of the last
     /// successful [`Lu::factor`].
     pub fn solve(&self, b: &mut [f64; N]) {
-        let n = self.n;
+        // Each small n gets its own copy with the loop bounds known: at the sizes of the
+        // integrator's blocks the loops' bookkeeping, not the arithmetic, costs the most.
+        macro_rules! by_size {
+            ($($k:literal)*) => {
+                match self.n {
+                    $($k => self.solve_n(b, $k),)*
+                    n => self.solve_n(b, n),
+                }
+            };
+        }
+        by_size!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16)
+    }
+
+    #[inline(always)]
+    fn solve_n(&self, b: &mut [f64; N], n: usize) {
         let (a, b) = (&self.a[..n], &mut b[..n]);
         for (k, &p) in self.perm[..n].iter().enumerate() {
             b.swap(k, p);

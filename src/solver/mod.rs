@@ -30,8 +30,9 @@ pub trait HybridSystem<const N: usize> {
     /// the mode is consistent.
     fn events(&self, t: f64, x: &[f64; N], g: &mut dyn FnMut(f64));
     /// dx/dt and the largest event value at (t, x) together: what the integrator needs at the
-    /// end of every accepted step (a system whose two share their work overrides it).
-    fn rhs_and_max_event(&self, t: f64, x: &[f64; N], dx: &mut [f64; N]) -> f64 {
+    /// end of every accepted step (a system whose two share their work overrides it, and may
+    /// keep what it worked out there: the last call is at the state an integration ends on).
+    fn rhs_and_max_event(&mut self, t: f64, x: &[f64; N], dx: &mut [f64; N]) -> f64 {
         self.rhs(t, x, dx);
         largest(|g| self.events(t, x, g))
     }
