@@ -88,7 +88,7 @@ impl Fluid {
     fn solve_pressure(&self, s: f64) -> (f64, f64) {
         let (p0, beta) = (P_AIR_REF_PA, self.beta);
         let ln_liquid = self.ln_liquid();
-        let e_ms = (-s).exp();
+        let e_ms = exp_small(-s);
         let p_liq = p0 + beta * (ln_liquid - s); // (1 − ε) e^{−(p_l − p0)/β} = e^s
         let a = self.air_fraction * p0 * e_ms;
         if p_liq > 0.0 {
@@ -211,6 +211,29 @@ impl Fluid {
     }
 }
 
+/// e^x, by its Taylor polynomial of degree 10 where |x| ≤ 1/8 (the first omitted term,
+/// x¹¹/11!, is below 3e-18 of the sum): the log volumes of a liquid-filled chamber, |s| ≤ 0.1
+/// up to 100 MPa, need no call into libm.
+fn exp_small(x: f64) -> f64 {
+    if x.abs() > 0.125 {
+        return x.exp();
+    }
+    const INV_FACT: [f64; 11] = [
+        1.0,
+        1.0,
+        1.0 / 2.0,
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+        1.0 / 5040.0,
+        1.0 / 40_320.0,
+        1.0 / 362_880.0,
+        1.0 / 3_628_800.0,
+    ];
+    INV_FACT.iter().rev().fold(0.0, |acc, &c| acc * x + c)
+}
+
 /// 1 + u/2 (1 + u/3 (1 + … (1 + u/8))), so that u times it is e^u − 1 to within the
 /// term u⁹/9!: for |u| ≤ 1e-2, 3e-22 of the sum.
 fn nested_series(u: f64) -> f64 {
@@ -229,6 +252,16 @@ fn nested_series(u: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_small_exponential_is_libms_to_an_ulp() {
+        let mut worst: f64 = 0.0;
+        for k in -20_000..=20_000 {
+            let x = 0.13 * k as f64 / 20_000.0;
+            worst = worst.max((exp_small(x) / x.exp() - 1.0).abs());
+        }
+        assert!(worst <= 2.0 * f64::EPSILON, "{worst}");
+    }
 
     #[test]
     fn c1_blocked_piston_compressibility() {

@@ -24,6 +24,10 @@ impl Friction {
     /// Sliding friction \[N\] opposing motion in direction `dir` (±1; the sign of v except at
     /// the instant of breakaway, where v = 0): F = dir (F_c + (F_s − F_c) e^{−(v/v_s)²}) + b v.
     pub fn sliding<T: Real>(&self, v: T, dir: f64) -> T {
+        if self.f_s == self.f_c {
+            // No Stribeck term: the exponential would be multiplied by 0.
+            return T::cst(self.f_c * dir) + v * self.b;
+        }
         let r = v / self.v_s;
         ((-r * r).exp() * (self.f_s - self.f_c) + self.f_c) * dir + v * self.b
     }
