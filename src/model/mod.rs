@@ -184,6 +184,8 @@ pub struct Dynamics {
     /// The last step end's evaluation, for the outputs at the state an integration ends on;
     /// cleared whenever the inputs or the modes change (a pure cache, not FMU state).
     end: Option<EndPoint>,
+    /// The states that move in this configuration (see [`Self::active`]).
+    moving: [bool; N_STATES],
 }
 
 /// The algebraic quantities and derivatives at (t, x), as [`HybridSystem::rhs_and_max_event`]
@@ -384,6 +386,12 @@ impl Dynamics {
 
     /// Which states move in this configuration; the others are constants of the run.
     pub fn active(&self) -> [bool; N_STATES] {
+        self.moving
+    }
+
+    /// [`Self::active`] worked out from the parameters and the valve member (both fixed for
+    /// the life of the instance).
+    fn moving_states(&self) -> [bool; N_STATES] {
         let pump = self.p.supply != Supply::IdealSource;
         let ctrl = self.p.control;
         let own_motion = !self.p.motion_input;
@@ -1001,12 +1009,14 @@ impl Model for ServoCylinder {
             inputs: InputTrack::from_values(start_time, reals, &vec![f64::NAN; reals.len()]),
             spool_mode: SpoolMode::Free,
             end: None,
+            moving: [false; N_STATES],
             piston_mode: if p.motion_input {
                 PistonMode::SlidingPos
             } else {
                 p.piston.initial_mode(p.y_start, 0.0)
             },
         };
+        sys.moving = sys.moving_states();
         if p.motion_input {
             (x[Y], x[V]) = imposed(&sys, &x);
         }
