@@ -181,8 +181,9 @@ pub struct Dynamics {
     pub piston_mode: PistonMode,
     /// The valve member in use with its own modes (valve.model).
     pub valve: Valve,
-    /// The last step end's evaluation, for the outputs at the state an integration ends on;
-    /// cleared whenever the inputs or the modes change (a pure cache, not FMU state).
+    /// The last step end's evaluation, for the outputs at the state an integration ends on
+    /// and the first derivative of the next one; cleared whenever the modes may change, and
+    /// used only at the same time, state and inputs (a pure cache, not FMU state).
     end: Option<EndPoint>,
     /// The states that move in this configuration (see [`Self::active`]).
     moving: [bool; N_STATES],
@@ -269,6 +270,17 @@ struct Point<T = f64> {
 }
 
 impl Dynamics {
+    /// The last step end's evaluation if it was at (t, x) with the inputs the track gives at
+    /// t now (the master may have set new ones since).
+    fn end_at(&self, t: f64, x: &[f64; N_STATES]) -> Option<&EndPoint> {
+        let same = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(u, v)| u.to_bits() == v.to_bits());
+        self.end.as_ref().filter(|e| {
+            e.t.to_bits() == t.to_bits()
+                && same(&e.pt.i.to_array(), &self.inputs.at(t).to_array())
+                && same(&e.x, x)
+        })
+    }
+
     fn point(&self, t: f64, x: &[f64; N_STATES]) -> Point {
         self.point_t(self.inputs.at(t), x)
     }
@@ -658,7 +670,12 @@ impl HybridSystem<N_STATES> for Dynamics {
         x: &mut [f64; N_STATES],
         dx: &mut [f64; N_STATES],
     ) -> Option<ModeSwitch> {
-        let (pt, before) = (self.point(t, x), *x);
+        // Where the last integration ended, with the same inputs: its final evaluation.
+        let (pt, known_dx) = match self.end_at(t, x) {
+            Some(e) => (e.pt, Some(e.dx)),
+            None => (self.point(t, x), None),
+        };
+        let before = *x;
         let switch = self.settle_at(t, x, &pt);
         let unchanged = x
             .iter()
@@ -666,7 +683,10 @@ impl HybridSystem<N_STATES> for Dynamics {
             .all(|(a, b)| a.to_bits() == b.to_bits());
         if switch.is_none() && unchanged {
             // Same modes, same state: the point of the rules is that of the derivative.
-            self.rhs_at(&pt, x, dx);
+            match known_dx {
+                Some(d) => *dx = d,
+                None => self.rhs_at(&pt, x, dx),
+            }
         } else {
             self.rhs(t, x, dx);
         }
@@ -877,13 +897,10 @@ impl ServoCylinder {
 
     /// The outputs at (t, x), by value reference.
     fn outputs_at(&self, t: f64, x: &[f64; N_STATES], r: &mut [f64]) {
-        let same = |a: &[f64; N_STATES]| a.iter().zip(x).all(|(u, v)| u.to_bits() == v.to_bits());
-        match &self.sys.end {
+        match self.sys.end_at(t, x) {
             // Where the integration ended: its last evaluation, for the same inputs and modes.
-            Some(e) if e.t.to_bits() == t.to_bits() && same(&e.x) => {
-                self.outputs_from(&e.pt, &e.dx, x, r)
-            }
-            _ => self.outputs_t(self.sys.inputs.at(t), x, r),
+            Some(e) => self.outputs_from(&e.pt, &e.dx, x, r),
+            None => self.outputs_t(self.sys.inputs.at(t), x, r),
         }
     }
 
@@ -1064,7 +1081,6 @@ impl Model for ServoCylinder {
 
     fn set_inputs(&mut self, reals: &[f64], input_rates: &[f64]) {
         self.sys.inputs = InputTrack::from_values(self.t, reals, input_rates);
-        self.sys.end = None;
         if self.sys.p.motion_input {
             let pt = self.sys.point(self.t, &self.x);
             (self.x[Y], self.x[V]) = (pt.y, pt.v);
