@@ -231,7 +231,17 @@ fn exp_small(x: f64) -> f64 {
         1.0 / 362_880.0,
         1.0 / 3_628_800.0,
     ];
-    INV_FACT.iter().rev().fold(0.0, |acc, &c| acc * x + c)
+    // Estrin's scheme: the terms pair up independently, so the chain of dependent
+    // multiply-adds is 5 long instead of Horner's 10 (this sits on the path of every rhs).
+    let c = &INV_FACT;
+    let (x2, pair) = (x * x, |k: usize| c[k] + c[k + 1] * x);
+    let (x4, q0, q1, q2) = (
+        x2 * x2,
+        pair(0) + pair(2) * x2,
+        pair(4) + pair(6) * x2,
+        pair(8) + c[10] * x2,
+    );
+    (q0 + q1 * x4) + q2 * (x4 * x4)
 }
 
 /// 1 + u/2 (1 + u/3 (1 + … (1 + u/8))), so that u times it is e^u − 1 to within the
