@@ -1207,6 +1207,7 @@ impl Model for ServoCylinder {
         self.sys.valve.save(w);
         w.f64(self.solver.h);
         w.f64(self.solver.h_w);
+        w.u32(self.solver.w_age);
         // A Jacobian that overflowed is never used again (the next step recomputes it at the
         // same point): store it as absent so that the blob stays finite and restorable.
         let jac_ok = self.solver.jac().iter().flatten().all(|v| v.is_finite());
@@ -1241,6 +1242,7 @@ impl Model for ServoCylinder {
         if !(h_w.is_nan() || (h_w.is_finite() && h_w > 0.0)) {
             return Err(format!("state blob holds an invalid W step size {h_w}"));
         }
+        let w_age = r.u32()?;
         let jac_age = r.u32()?;
         let mut jac = [[0.0; N_STATES]; N_STATES];
         for row in jac.iter_mut() {
@@ -1288,6 +1290,7 @@ impl Model for ServoCylinder {
         self.sys.end = None;
         self.solver.h = h;
         self.solver.h_w = h_w;
+        self.solver.w_age = w_age;
         self.solver.set_jac(jac);
         self.solver.jac_age = jac_age;
         (self.rest, self.skipped) = (rest, false);

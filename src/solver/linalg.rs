@@ -12,6 +12,10 @@ pub struct Lu<const N: usize> {
     /// the back substitution's critical path, once per row).
     inv_diag: [f64; N],
     n: usize,
+    /// A⁻¹ from the factors, once [`Lu::invert`] formed it (`inverted`): a product with it
+    /// has no chain of dependent rows, unlike the substitutions.
+    inv: [[f64; N]; N],
+    inverted: bool,
 }
 
 impl<const N: usize> Lu<N> {
@@ -21,6 +25,8 @@ impl<const N: usize> Lu<N> {
             perm: [0; N],
             inv_diag: [0.0; N],
             n: 0,
+            inv: [[0.0; N]; N],
+            inverted: false,
         }
     }
 
@@ -42,6 +48,7 @@ impl<const N: usize> Lu<N> {
 
     #[inline(always)]
     fn factor_n(&mut self, n: usize) -> bool {
+        self.inverted = false;
         let a = &mut self.a[..n];
         self.n = n;
         for k in 0..n {
@@ -77,6 +84,55 @@ impl<const N: usize> Lu<N> {
             }
         }
         true
+    }
+
+    /// Forms A⁻¹ from the factors of the last successful [`Lu::factor`] (n solves), for
+    /// [`Lu::solve_by_inverse`]; once per factorisation.
+    pub fn invert(&mut self) {
+        if self.inverted {
+            return;
+        }
+        for k in 0..self.n {
+            let mut e = [0.0; N];
+            e[k] = 1.0;
+            self.solve(&mut e);
+            for (row, &v) in self.inv.iter_mut().zip(&e[..self.n]) {
+                row[k] = v;
+            }
+        }
+        self.inverted = true;
+    }
+
+    /// x = A⁻¹ b in place for the leading n entries of b, with the inverse [`Lu::invert`]
+    /// formed (the same solution as [`Lu::solve`] to rounding).
+    pub fn solve_by_inverse(&self, b: &mut [f64; N]) {
+        debug_assert!(self.inverted, "invert() first");
+        macro_rules! by_size {
+            ($($k:literal)*) => {
+                match self.n {
+                    $($k => self.inverse_times(b, $k),)*
+                    n => self.inverse_times(b, n),
+                }
+            };
+        }
+        by_size!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16)
+    }
+
+    #[inline(always)]
+    fn inverse_times(&self, b: &mut [f64; N], n: usize) {
+        let mut x = [0.0; N];
+        for (xi, row) in x[..n].iter_mut().zip(&self.inv[..n]) {
+            // Two partial sums: half the dependent additions per row.
+            let (mut even, mut odd) = (0.0, 0.0);
+            for (pair, bs) in row[..n].chunks(2).zip(b[..n].chunks(2)) {
+                even += pair[0] * bs[0];
+                if let (Some(r), Some(v)) = (pair.get(1), bs.get(1)) {
+                    odd += r * v;
+                }
+            }
+            *xi = even + odd;
+        }
+        b[..n].copy_from_slice(&x[..n]);
     }
 
     /// Solves A x = b in place for the leading n entries of b, with the factors of the last
@@ -150,6 +206,32 @@ mod tests {
         block.solve(&mut c);
         assert_eq!(c, [2.0, 9.0]);
         assert_eq!(block.a[0][1], 7.0);
+    }
+
+    #[test]
+    fn the_inverse_solves_as_the_factors_do() {
+        let a = [
+            [4.0, -2.0, 1.0, 0.5],
+            [3.0, 6.0, -4.0, 2.0],
+            [2.0, 1.0, 8.0, -1.0],
+            [0.1, 0.0, 1.0, 3.0],
+        ];
+        let mut lu = Lu::new();
+        lu.a = a;
+        assert!(lu.factor(4));
+        lu.invert();
+        let mut b1 = [1.0, -2.0, 0.5, 3.0];
+        let mut b2 = b1;
+        lu.solve(&mut b1);
+        lu.solve_by_inverse(&mut b2);
+        for i in 0..4 {
+            assert!(
+                (b1[i] - b2[i]).abs() <= 1e-15 * b1[i].abs().max(1.0),
+                "{b1:?} {b2:?}"
+            );
+            let r: f64 = (0..4).map(|j| a[i][j] * b2[j]).sum();
+            assert!((r - [1.0, -2.0, 0.5, 3.0][i]).abs() < 1e-14);
+        }
     }
 
     #[test]

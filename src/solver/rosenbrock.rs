@@ -158,6 +158,10 @@ pub struct Rosenbrock<const N: usize> {
     /// within [`REUSE_W`] of it keep W. Part of the FMU state, like h, as the steps depend on
     /// it.
     pub h_w: f64,
+    /// Step attempts W has served since it was formed at h_W: from
+    /// [`W_AGE_FOR_INVERSE`] on, the stages multiply by W⁻¹ instead of substituting. Part
+    /// of the FMU state, like h_W, as the rounding of the stages depends on it.
+    pub w_age: u32,
     pub h_max: f64,
     /// Internal-step budget: `max_steps` per `integrate` call plus `max_steps_per_second`
     /// per simulated second — bounded cost on any input, ample for violent scenarios (the
@@ -182,6 +186,12 @@ pub struct Rosenbrock<const N: usize> {
     jac_changed: bool,
 }
 
+/// Attempts a Newton matrix W must have served before the stages switch from the LU
+/// substitutions to a product with W⁻¹ (formed once, n substitutions): the product has no chain
+/// of dependent rows, which pays once W is kept for long (the real-time S3: 74 → 69 ms), but
+/// not for a W refactored every other step (S2: +9 % when always inverted).
+pub const W_AGE_FOR_INVERSE: u32 = 2;
+
 /// Relative change of h within which a step keeps the Newton matrix W = I − h_W γ J it
 /// has: the step is then exactly the W-method with Jacobian approximation A = (h_W/h) J (its
 /// stage matrix I/(hγ) − A is W/(hγ)), and a W-method keeps its order with any A.
@@ -201,6 +211,7 @@ impl<const N: usize> Rosenbrock<N> {
             jac: [[0.0; N]; N],
             jac_age: 0,
             h_w: f64::NAN,
+            w_age: 0,
             h_max: 1e-2,
             max_steps: 50_000,
             max_steps_per_second: 5e5,
@@ -314,6 +325,7 @@ impl<const N: usize> Rosenbrock<N> {
         lin: &Linearization<N>,
         h: f64,
         idx: &[usize],
+        by_inverse: bool,
         u: &mut [[f64; N]; 4],
     ) {
         let Transformed { a, c, .. } = &TRANSFORMED;
@@ -349,7 +361,11 @@ impl<const N: usize> Rosenbrock<N> {
             }
             us[r] = h_gamma * v;
         }
-        self.lu.solve(us);
+        if by_inverse {
+            self.lu.solve_by_inverse(us);
+        } else {
+            self.lu.solve(us);
+        }
     }
 
     /// One step of size h from x with linearisation `lin` and Jacobian `self.jac` (read packed),
@@ -368,8 +384,10 @@ impl<const N: usize> Rosenbrock<N> {
         let na = idx.len();
         // Steps near h_W keep it (with none, h_W is NaN and so is the ratio).
         let near = (h / self.h_w - 1.0).abs() <= REUSE_W;
-        if !near {
-            self.h_w = h;
+        if near {
+            self.w_age = self.w_age.saturating_add(1);
+        } else {
+            (self.h_w, self.w_age) = (h, 0);
         }
         let h_w = self.h_w;
         if self.lu_h.to_bits() != h_w.to_bits() {
@@ -390,13 +408,17 @@ impl<const N: usize> Rosenbrock<N> {
             self.lu_idx[..na].copy_from_slice(idx);
             self.lu_na = na;
         }
+        let by_inverse = self.w_age >= W_AGE_FOR_INVERSE;
+        if by_inverse {
+            self.lu.invert();
+        }
         // W = I − h γ A with A = (h_W/h) J: I/(hγ) − A = W/(hγ), so u_i = hγ W⁻¹ (…).
         // The stages in packed coordinates: u[s][r] belongs to state idx[r].
         let mut u = [[0.0; N]; 4];
-        self.stage::<0, S>(sys, x, lin, h, idx, &mut u);
-        self.stage::<1, S>(sys, x, lin, h, idx, &mut u);
-        self.stage::<2, S>(sys, x, lin, h, idx, &mut u);
-        self.stage::<3, S>(sys, x, lin, h, idx, &mut u);
+        self.stage::<0, S>(sys, x, lin, h, idx, by_inverse, &mut u);
+        self.stage::<1, S>(sys, x, lin, h, idx, by_inverse, &mut u);
+        self.stage::<2, S>(sys, x, lin, h, idx, by_inverse, &mut u);
+        self.stage::<3, S>(sys, x, lin, h, idx, by_inverse, &mut u);
         let Transformed { m, e: e_w, .. } = &TRANSFORMED;
         // The inactive states stay bit-for-bit x.
         let mut xn = *x;
@@ -704,9 +726,9 @@ mod tests {
         let (mut tb, mut xb) = (0.0, [0.3, -2.0]);
         b.integrate(&mut Linear, &mut tb, &mut xb, 0.7, &mut None)
             .unwrap(); // other factors in b's scratch
-        (b.h, b.h_w, b.jac_age) = (a.h, a.h_w, a.jac_age);
+        (b.h, b.h_w, b.w_age, b.jac_age) = (a.h, a.h_w, a.w_age, a.jac_age);
         b.set_jac(a.jac);
-        let (mut reused, mut tb, mut xb) = (0, t, x);
+        let (mut reused, mut inverted, mut tb, mut xb) = (0, 0, t, x);
         for k in 1..200 {
             let t_end = 0.05 + 0.01 * k as f64 + 1e-3 * (k % 7) as f64;
             let before = a.stats.steps;
@@ -717,8 +739,10 @@ mod tests {
                 .unwrap();
             assert_eq!(x.map(f64::to_bits), xb.map(f64::to_bits), "interval {k}");
             reused += usize::from(a.stats.steps > before && a.h_w == h_w);
+            inverted += usize::from(a.w_age >= W_AGE_FOR_INVERSE);
         }
         assert!(reused > 10, "W carried into the next call {reused} times");
+        assert!(inverted > 10, "W⁻¹ in use at the end of {inverted} calls");
     }
 
     /// A decaying state beside one that does not move in this configuration.
