@@ -325,7 +325,6 @@ impl<const N: usize> Rosenbrock<N> {
         lin: &Linearization<N>,
         h: f64,
         idx: &[usize],
-        by_inverse: bool,
         u: &mut [[f64; N]; 4],
     ) {
         let Transformed { a, c, .. } = &TRANSFORMED;
@@ -361,8 +360,8 @@ impl<const N: usize> Rosenbrock<N> {
             }
             us[r] = h_gamma * v;
         }
-        if by_inverse {
-            self.lu.solve_by_inverse(us);
+        if self.w_age >= W_AGE_FOR_INVERSE {
+            self.lu.solve_by_inverse(us); // formed by `step`
         } else {
             self.lu.solve(us);
         }
@@ -408,17 +407,16 @@ impl<const N: usize> Rosenbrock<N> {
             self.lu_idx[..na].copy_from_slice(idx);
             self.lu_na = na;
         }
-        let by_inverse = self.w_age >= W_AGE_FOR_INVERSE;
-        if by_inverse {
+        if self.w_age >= W_AGE_FOR_INVERSE {
             self.lu.invert();
         }
         // W = I − h γ A with A = (h_W/h) J: I/(hγ) − A = W/(hγ), so u_i = hγ W⁻¹ (…).
         // The stages in packed coordinates: u[s][r] belongs to state idx[r].
         let mut u = [[0.0; N]; 4];
-        self.stage::<0, S>(sys, x, lin, h, idx, by_inverse, &mut u);
-        self.stage::<1, S>(sys, x, lin, h, idx, by_inverse, &mut u);
-        self.stage::<2, S>(sys, x, lin, h, idx, by_inverse, &mut u);
-        self.stage::<3, S>(sys, x, lin, h, idx, by_inverse, &mut u);
+        self.stage::<0, S>(sys, x, lin, h, idx, &mut u);
+        self.stage::<1, S>(sys, x, lin, h, idx, &mut u);
+        self.stage::<2, S>(sys, x, lin, h, idx, &mut u);
+        self.stage::<3, S>(sys, x, lin, h, idx, &mut u);
         let Transformed { m, e: e_w, .. } = &TRANSFORMED;
         // The inactive states stay bit-for-bit x.
         let mut xn = *x;
