@@ -72,7 +72,12 @@ impl Fluid {
     /// implicit function, dp/ds = ϑ/ϑ'(p) = −β_e(p), not that of the Newton iterations; at
     /// the root the liquid's part of ϑ is e^s − ε p0/p, so β_e needs no further exponential.
     pub fn pressure<T: Real>(&self, s: T) -> T {
-        let (p, e_ms) = self.solve_pressure(s.re());
+        self.pressure_at_root(s, self.root(s.re()))
+    }
+
+    /// [`Self::pressure`] from the root (p, e^{−s}) of ϑ(p) = e^s that [`Self::root`] gave for
+    /// the value of s: a caller that sees the same s again need not solve again.
+    pub fn pressure_at_root<T: Real>(&self, s: T, (p, e_ms): (f64, f64)) -> T {
         s.chain_with(p, || {
             let (e_s, air) = (e_ms.recip(), self.air_fraction * P_AIR_REF_PA / p);
             -e_s / ((e_s - air) / self.beta + air / p)
@@ -85,7 +90,7 @@ impl Fluid {
     /// closed form, with one division and no transcendental function beyond e^{−s}; far below
     /// β (the chamber at tank pressure, the cavitating one) [`Self::solve_pressure_low`];
     /// elsewhere, and should that not converge, the bracketed Newton on ln p.
-    fn solve_pressure(&self, s: f64) -> (f64, f64) {
+    pub fn root(&self, s: f64) -> (f64, f64) {
         let (p0, beta) = (P_AIR_REF_PA, self.beta);
         let ln_liquid = self.ln_liquid();
         let e_ms = exp_small(-s);
@@ -326,7 +331,7 @@ mod tests {
                 let p = 1e-6 * (4e14f64).powf(k as f64 / 200.0);
                 let s = f.log_volume(p);
                 let bracketed = f.solve_pressure_bracketed(s, s.exp_m1(), f.ln_liquid());
-                let (fast, _) = f.solve_pressure(s);
+                let (fast, _) = f.root(s);
                 // What rounding s to f64 leaves undetermined: β·ulp(s), plus p's own digits.
                 let floor = 4e-15 * p + 2.0 * f.beta * s.abs() * f64::EPSILON;
                 assert!(

@@ -5,6 +5,8 @@ pub mod params;
 pub mod valve;
 pub mod variables;
 
+use std::cell::Cell;
+
 use crate::ad::{Dual, Real};
 use crate::components::chamber::Fluid;
 use crate::components::controller::saturate_with_anti_windup;
@@ -187,6 +189,10 @@ pub struct Dynamics {
     end: Option<EndPoint>,
     /// The states that move in this configuration (see [`Self::active`]).
     moving: [bool; N_STATES],
+    /// The last root of each chamber's p(s) (A, B, supply) with the bits of its s: the end of
+    /// a step and the start of the next, or a derivative and the Jacobian, evaluate at the
+    /// same state (a pure cache: the root is a function of s).
+    roots: [Cell<(u64, (f64, f64))>; 3],
 }
 
 /// The algebraic quantities and derivatives at (t, x), as [`HybridSystem::rhs_and_max_event`]
@@ -281,6 +287,21 @@ impl Dynamics {
         })
     }
 
+    /// Chamber k's pressure (0: A, 1: B, 2: supply) at log volume s, solving for it only
+    /// when s differs from the last one seen.
+    fn chamber_pressure<T: Real>(&self, k: usize, s: T) -> T {
+        let (fluid, key) = (&self.p.fluid, s.re().to_bits());
+        let (last, root) = self.roots[k].get();
+        let root = if last == key {
+            root
+        } else {
+            let r = fluid.root(s.re());
+            self.roots[k].set((key, r));
+            r
+        };
+        fluid.pressure_at_root(s, root)
+    }
+
     fn point(&self, t: f64, x: &[f64; N_STATES]) -> Point {
         self.point_t(self.inputs.at(t), x)
     }
@@ -302,7 +323,7 @@ impl Dynamics {
         let p_sup = if p.supply == Supply::IdealSource {
             i.p_s
         } else {
-            p.fluid.pressure(x[S_SUP])
+            self.chamber_pressure(2, x[S_SUP])
         };
         let zero = T::cst(0.0);
         let (u, e_rate, a_d, u_raw, e) = match p.control {
@@ -326,7 +347,10 @@ impl Dynamics {
                 (x_ref / x_max, rate, zero, raw / x_max, e)
             }
         };
-        let (p_a, p_b) = (p.fluid.pressure(x[S_A]), p.fluid.pressure(x[S_B]));
+        let (p_a, p_b) = (
+            self.chamber_pressure(0, x[S_A]),
+            self.chamber_pressure(1, x[S_B]),
+        );
         let ports = Ports {
             p_s: p_sup,
             p_t: i.p_t,
@@ -1027,6 +1051,7 @@ impl Model for ServoCylinder {
             spool_mode: SpoolMode::Free,
             end: None,
             moving: [false; N_STATES],
+            roots: std::array::from_fn(|_| Cell::new((u64::MAX, (f64::NAN, f64::NAN)))), // no s has these bits
             piston_mode: if p.motion_input {
                 PistonMode::SlidingPos
             } else {
