@@ -27,36 +27,66 @@ impl Orifice {
     /// Its partial derivatives are formed by hand: through √|Δp| the chain rule would give
     /// 0·∞ at Δp = 0, where the true slope is the finite laminar conductance.
     pub fn flow<T: Real>(&self, area_m2: T, d_h_m: T, dp_pa: T) -> T {
+        self.law().flow(area_m2, d_h_m, dp_pa)
+    }
+
+    /// The constants of [`Self::flow`] formed once, for a valve whose edges share them.
+    pub fn law(&self) -> OrificeLaw {
+        let sqrt_2_over_rho = (2.0 / self.rho).sqrt();
+        OrificeLaw {
+            o: *self,
+            sqrt_2_over_rho,
+            z_per_dh: 2.0 * sqrt_2_over_rho / (self.nu * self.lambda_crit),
+        }
+    }
+
+    /// dQ/dΔp at Δp → 0 [m³/(s·Pa)]: the laminar limit C_d (2 d_h / (ν λ_crit)) A (2/ρ).
+    pub fn laminar_conductance(&self, area_m2: f64, d_h_m: f64) -> f64 {
+        self.cd * 2.0 * d_h_m / (self.nu * self.lambda_crit) * area_m2 * 2.0 / self.rho
+    }
+}
+
+/// An [`Orifice`] with the constants of its flow law formed: the flow then divides only
+/// inside the tanh (the divisions' latency lay on the path of every edge's flow).
+#[derive(Clone, Copy, Debug)]
+pub struct OrificeLaw {
+    o: Orifice,
+    /// sqrt(2/ρ): the Bernoulli velocity per sqrt(Pa) [m/s/√Pa].
+    sqrt_2_over_rho: f64,
+    /// 2 λ/λ_crit per d_h sqrt|Δp|: 2 sqrt(2/ρ)/(ν λ_crit) [1/(m √Pa)].
+    z_per_dh: f64,
+}
+
+impl OrificeLaw {
+    /// [`Orifice::flow`].
+    pub fn flow<T: Real>(&self, area_m2: T, d_h_m: T, dp_pa: T) -> T {
+        let o = &self.o;
         let (area, d_h, dp) = (area_m2.re(), d_h_m.re(), dp_pa.re());
         if area <= 0.0 {
             return T::cst(0.0);
         }
-        let vel = (2.0 * dp.abs() / self.rho).sqrt(); // Bernoulli velocity [m/s]
-        let lambda = d_h * vel / self.nu; // eq. 27
-        let z = 2.0 * lambda / self.lambda_crit;
+        let root_dp = dp.abs().sqrt();
+        let vel = self.sqrt_2_over_rho * root_dp; // Bernoulli velocity [m/s]
+                                                  // 2 λ/λ_crit with the flow number λ = d_h v/ν (eq. 27).
+        let z = self.z_per_dh * d_h * root_dp;
         let th = tanh_nonneg(z);
-        let cq = self.cd * th; // eq. 28
+        let cq = o.cd * th; // eq. 28
         let q = (cq * area * vel).copysign(dp);
         // Q = C_d A sgn(Δp) tanh(k v) v with k = 2 d_h / (ν λ_crit) and v = sqrt(2|Δp|/ρ):
         // ∂Q/∂Δp = C_d A (tanh(k v)/v + k sech²(k v)) / ρ, finite (2 C_d A k / ρ) at v = 0.
         T::lin_with(q, [area_m2, d_h_m, dp_pa], || {
-            let k = 2.0 * d_h / (self.nu * self.lambda_crit);
+            let k = 2.0 * d_h / (o.nu * o.lambda_crit);
             let sech2 = 1.0 - th * th;
             let th_over_v = if z < 1e-4 {
                 k * (1.0 - z * z / 3.0)
             } else {
                 th / vel
             };
-            let dq_ddp = self.cd * area * (th_over_v + k * sech2) / self.rho;
-            let dz_ddh = 2.0 * vel / (self.nu * self.lambda_crit);
-            let dq_ddh = (self.cd * area * sech2 * dz_ddh * vel).copysign(dp);
+            let dq_ddp = o.cd * area * (th_over_v + k * sech2) / o.rho;
+            let dz_ddh = 2.0 * vel / (o.nu * o.lambda_crit);
+            let dq_ddh = (o.cd * area * sech2 * dz_ddh * vel).copysign(dp);
             [q / area, dq_ddh, dq_ddp]
         })
-    }
-
-    /// dQ/dΔp at Δp → 0 [m³/(s·Pa)]: the laminar limit C_d (2 d_h / (ν λ_crit)) A (2/ρ).
-    pub fn laminar_conductance(&self, area_m2: f64, d_h_m: f64) -> f64 {
-        self.cd * 2.0 * d_h_m / (self.nu * self.lambda_crit) * area_m2 * 2.0 / self.rho
     }
 }
 

@@ -5,7 +5,7 @@
 //! (seed 000's u = −o). The A-side edges have width w_A, the B side w_B (a single-rod valve
 //! matches w_A/w_B to A_A/A_B, seed 000 §2.5).
 
-use super::orifice::Orifice;
+use super::orifice::{Orifice, OrificeLaw};
 use crate::ad::Real;
 
 #[derive(Clone, Copy, Debug)]
@@ -43,18 +43,19 @@ impl SpoolValve {
         (h * w_m, h * w_m * 2.0 / (h + w_m))
     }
 
-    fn edge_flow<T: Real>(&self, w_m: f64, opening_m: T, dp_pa: T) -> T {
+    fn edge_flow<T: Real>(&self, law: &OrificeLaw, w_m: f64, opening_m: T, dp_pa: T) -> T {
         let (area, d_h) = self.edge(w_m, opening_m);
-        self.orifice.flow(area, d_h, dp_pa)
+        law.flow(area, d_h, dp_pa)
     }
 
     /// Flows into A and B for spool position `x_v` \[m\] and the port pressures \[Pa\]. Each edge
     /// sees its own upstream and downstream pressure (pitfall 3 of seed-models.md).
     pub fn flows<T: Real>(&self, x_v: T, p_s: T, p_t: T, p_a: T, p_b: T) -> PortFlows<T> {
-        let q_pa = self.edge_flow(self.w_a, x_v - self.overlap_pa, p_s - p_a);
-        let q_at = self.edge_flow(self.w_a, -x_v - self.overlap_at, p_a - p_t);
-        let q_pb = self.edge_flow(self.w_b, -x_v - self.overlap_pb, p_s - p_b);
-        let q_bt = self.edge_flow(self.w_b, x_v - self.overlap_bt, p_b - p_t);
+        let law = self.orifice.law();
+        let q_pa = self.edge_flow(&law, self.w_a, x_v - self.overlap_pa, p_s - p_a);
+        let q_at = self.edge_flow(&law, self.w_a, -x_v - self.overlap_at, p_a - p_t);
+        let q_pb = self.edge_flow(&law, self.w_b, -x_v - self.overlap_pb, p_s - p_b);
+        let q_bt = self.edge_flow(&law, self.w_b, x_v - self.overlap_bt, p_b - p_t);
         PortFlows {
             q_a: q_pa - q_at,
             q_b: q_pb - q_bt,
