@@ -193,6 +193,8 @@ pub struct Dynamics {
     /// a step and the start of the next, or a derivative and the Jacobian, evaluate at the
     /// same state (a pure cache: the root is a function of s).
     roots: [Cell<(u64, (f64, f64))>; 3],
+    /// The state scales with the bits of the pressure level they were worked out for.
+    scales: Cell<(u64, [f64; N_STATES])>,
 }
 
 /// The algebraic quantities and derivatives at (t, x), as [`HybridSystem::rhs_and_max_event`]
@@ -725,6 +727,26 @@ impl HybridSystem<N_STATES> for Dynamics {
     }
 
     fn scale(&self) -> [f64; N_STATES] {
+        // A function of the pressure level alone (the parameters are fixed): worked out once
+        // per level.
+        let key = self.pressure_scale().to_bits();
+        let (last, scale) = self.scales.get();
+        if last == key {
+            return scale;
+        }
+        let scale = self.scale_at_level();
+        self.scales.set((key, scale));
+        scale
+    }
+
+    fn active(&self) -> [bool; N_STATES] {
+        Dynamics::active(self)
+    }
+}
+
+impl Dynamics {
+    /// [`HybridSystem::scale`] at the current pressure level.
+    fn scale_at_level(&self) -> [f64; N_STATES] {
         let s = &self.p.spool;
         let (ps, stroke, vs) = (
             self.pressure_scale(),
@@ -762,10 +784,6 @@ impl HybridSystem<N_STATES> for Dynamics {
         }, ideal => [s.x_max, s.x_max * s.omega]);
         (scale[X_V], scale[V_V]) = (main[0], main[1]);
         scale
-    }
-
-    fn active(&self) -> [bool; N_STATES] {
-        Dynamics::active(self)
     }
 }
 
@@ -1052,6 +1070,7 @@ impl Model for ServoCylinder {
             end: None,
             moving: [false; N_STATES],
             roots: std::array::from_fn(|_| Cell::new((u64::MAX, (f64::NAN, f64::NAN)))), // no s has these bits
+            scales: Cell::new((u64::MAX, [f64::NAN; N_STATES])), // nor a pressure level
             piston_mode: if p.motion_input {
                 PistonMode::SlidingPos
             } else {
