@@ -136,6 +136,9 @@ pub struct Instance<M: Model> {
     output_rates: Vec<f64>,
     /// Scratch for recomputed outputs, taken only when all are finite (no allocation per call).
     scratch: Vec<f64>,
+    /// The value references from the first to the last variable the model computes (outputs
+    /// and locals): the only ones a step can turn non-finite, as every value set is checked.
+    computed: std::ops::Range<usize>,
     enums: Vec<i32>,
     model: Option<M>,
     start_time: f64,
@@ -172,6 +175,20 @@ fn first_non_finite(reals: &[f64]) -> Option<usize> {
         return None;
     }
     reals.iter().position(|v| !v.is_finite())
+}
+
+/// From the first to the last value reference of an output or local (empty if none).
+fn computed_span<M: Model>() -> std::ops::Range<usize> {
+    let computed =
+        |v: &super::Variable| matches!(v.causality, Causality::Output | Causality::Local);
+    let vars = M::VARIABLES.iter();
+    match (
+        vars.clone().position(computed),
+        vars.clone().rposition(computed),
+    ) {
+        (Some(a), Some(b)) => a..b + 1,
+        _ => 0..0,
+    }
 }
 
 fn enum_start_values<M: Model>() -> Vec<i32> {
@@ -252,6 +269,7 @@ impl<M: Model> Instance<M> {
             input_rates: vec![f64::NAN; M::VARIABLES.len()],
             output_rates: vec![0.0; M::VARIABLES.len()],
             scratch: vec![0.0; M::VARIABLES.len()],
+            computed: computed_span::<M>(),
             enums,
             model: None,
             start_time: 0.0,
@@ -738,7 +756,8 @@ impl<M: Model> Instance<M> {
             self.log(Status::Ok, "logEvents", l);
         }
         // Never a NaN with fmi2OK, whatever the model did.
-        if let Some(vr) = first_non_finite(&self.reals) {
+        let span = self.computed.clone();
+        if let Some(vr) = first_non_finite(&self.reals[span.clone()]).map(|k| span.start + k) {
             let (name, value) = (M::VARIABLES[vr].name, self.reals[vr]);
             result = Err(StepFailure(format!("output {name} became {value}")));
         }
