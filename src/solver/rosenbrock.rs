@@ -117,9 +117,9 @@ const TRANSFORMED: Transformed = transformed();
 
 /// The linearisation a step is taken with: time, f(t, x) and ∂f/∂t (if t appears); ∂f/∂x is
 /// the solver's `jac`, read in place.
-struct Linearization<const N: usize> {
+struct Linearization<'a, const N: usize> {
     t: f64,
-    f0: [f64; N],
+    f0: &'a [f64; N],
     f_t: Option<[f64; N]>,
 }
 
@@ -322,7 +322,7 @@ impl<const N: usize> Rosenbrock<N> {
         &mut self,
         sys: &S,
         x: &[f64; N],
-        lin: &Linearization<N>,
+        lin: &Linearization<'_, N>,
         h: f64,
         idx: &[usize],
         u: &mut [[f64; N]; 4],
@@ -331,7 +331,7 @@ impl<const N: usize> Rosenbrock<N> {
         let (h_gamma, inv_h) = (h * GAMMA, 1.0 / h);
         let mut rhs = [0.0; N];
         let f = if K == 0 {
-            &lin.f0
+            lin.f0
         } else {
             // The inactive states do not move: their arguments stay x.
             let mut xs = *x;
@@ -374,7 +374,7 @@ impl<const N: usize> Rosenbrock<N> {
         &mut self,
         sys: &S,
         x: &[f64; N],
-        lin: &Linearization<N>,
+        lin: &Linearization<'_, N>,
         h: f64,
         scale: &[f64; N],
         idx: &[usize],
@@ -472,20 +472,18 @@ impl<const N: usize> Rosenbrock<N> {
         let first = sys.settle_and_rhs(*t, x, &mut f0);
         record(first, *t, &mut self.stats, log);
         self.stats.rhs_evals += 1;
-        // f at (t, x) when it is already known there: after the first settle, and at the end
-        // of an accepted step.
-        let mut f_here = Some(f0);
+        // f0 is f at (t, x) when it is already known there: after the first settle, and at
+        // the end of an accepted step (f_end, copied once the step's linearisation is done).
+        let mut f_here = true;
+        let mut f_end = [0.0; N];
         let mut steps = 0u64;
         let span = (t_end - *t).max(0.0);
         let budget = self.max_steps + (self.max_steps_per_second * span) as u64;
         let eps_t = 1e-12 * t_end.abs().max(1.0);
         while t_end - *t > eps_t {
-            match f_here.take() {
-                Some(f) => f0 = f,
-                None => {
-                    sys.rhs(*t, x, &mut f0);
-                    self.stats.rhs_evals += 1;
-                }
+            if !std::mem::take(&mut f_here) {
+                sys.rhs(*t, x, &mut f0);
+                self.stats.rhs_evals += 1;
             }
             if f0.iter().any(|v| !v.is_finite()) {
                 return Err(IntegrationFailure {
@@ -500,7 +498,11 @@ impl<const N: usize> Rosenbrock<N> {
                 self.jac_age += 1;
             }
             let f_t = self.time_derivative(sys, *t, x, &f0, idx);
-            let lin = Linearization { t: *t, f0, f_t };
+            let lin = Linearization {
+                t: *t,
+                f0: &f0,
+                f_t,
+            };
             // The last rejected step size: a retry is always smaller (snapping to the end of
             // the step could otherwise restore the size just rejected, forever).
             let mut rejected_h = f64::INFINITY;
@@ -529,7 +531,7 @@ impl<const N: usize> Rosenbrock<N> {
                 if !fresh && ok.is_none_or(|(_, e)| e > FRESH_JACOBIAN_ERROR) {
                     // Retry the same step with a fresh Jacobian before shrinking it.
                     self.stats.rejected += 1;
-                    self.jacobian(sys, *t, x, &lin.f0, &scale, idx);
+                    self.jacobian(sys, *t, x, lin.f0, &scale, idx);
                     self.jac_age = 1;
                     fresh = true;
                     continue;
@@ -553,7 +555,6 @@ impl<const N: usize> Rosenbrock<N> {
                     5.0
                 };
                 // The derivative at the step's end comes with its events: the next step's f0.
-                let mut f_end = [0.0; N];
                 let g_end = sys.rhs_and_max_event(*t + h, &xn, &mut f_end);
                 self.stats.rhs_evals += 1;
                 if g_end > 0.0 {
@@ -569,9 +570,12 @@ impl<const N: usize> Rosenbrock<N> {
                     *t += h;
                     *x = xn;
                     self.h = h * grow;
-                    f_here = Some(f_end);
+                    f_here = true;
                 }
                 break;
+            }
+            if f_here {
+                f0 = f_end;
             }
         }
         *t = t_end;
@@ -585,7 +589,7 @@ impl<const N: usize> Rosenbrock<N> {
         &mut self,
         sys: &S,
         x: &[f64; N],
-        lin: &Linearization<N>,
+        lin: &Linearization<'_, N>,
         h: f64,
         scale: &[f64; N],
         idx: &[usize],
