@@ -123,6 +123,16 @@ struct Linearization<'a, const N: usize> {
     f_t: Option<[f64; N]>,
 }
 
+/// The work arrays of a step's stages.
+struct Stages<const N: usize> {
+    /// The stages u_i in packed coordinates: u[i][r] belongs to state idx[r].
+    u: [[f64; N]; 4],
+    /// A stage's state argument: x with the active states' entries replaced, stage by stage.
+    xs: [f64; N],
+    /// A stage's derivative (only its active states' entries are read).
+    rhs: [f64; N],
+}
+
 /// Counters of the work done, for benchmarks and tests.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Stats {
@@ -325,26 +335,24 @@ impl<const N: usize> Rosenbrock<N> {
         lin: &Linearization<'_, N>,
         h: f64,
         idx: &[usize],
-        u: &mut [[f64; N]; 4],
+        Stages { u, xs, rhs }: &mut Stages<N>,
     ) {
         let Transformed { a, c, .. } = &TRANSFORMED;
         let (h_gamma, inv_h) = (h * GAMMA, 1.0 / h);
-        let mut rhs = [0.0; N];
         let f = if K == 0 {
             lin.f0
         } else {
-            // The inactive states do not move: their arguments stay x.
-            let mut xs = *x;
+            // The inactive states do not move: their arguments stay x (as `xs` holds them).
             for (r, &i) in idx.iter().enumerate() {
-                let mut xi = xs[i];
+                let mut xi = x[i];
                 for j in 0..K {
                     xi += a[K][j] * u[j][r];
                 }
                 xs[i] = xi;
             }
-            sys.rhs(lin.t + ALPHA_SUM[K] * h, &xs, &mut rhs);
+            sys.rhs(lin.t + ALPHA_SUM[K] * h, xs, rhs);
             self.stats.rhs_evals += 1;
-            &rhs
+            &*rhs
         };
         let (done, rest) = u.split_at_mut(K);
         let us = &mut rest[0];
@@ -411,12 +419,16 @@ impl<const N: usize> Rosenbrock<N> {
             self.lu.invert();
         }
         // W = I − h γ A with A = (h_W/h) J: I/(hγ) − A = W/(hγ), so u_i = hγ W⁻¹ (…).
-        // The stages in packed coordinates: u[s][r] belongs to state idx[r].
-        let mut u = [[0.0; N]; 4];
-        self.stage::<0, S>(sys, x, lin, h, idx, &mut u);
-        self.stage::<1, S>(sys, x, lin, h, idx, &mut u);
-        self.stage::<2, S>(sys, x, lin, h, idx, &mut u);
-        self.stage::<3, S>(sys, x, lin, h, idx, &mut u);
+        let mut st = Stages {
+            u: [[0.0; N]; 4],
+            xs: *x,
+            rhs: [0.0; N],
+        };
+        self.stage::<0, S>(sys, x, lin, h, idx, &mut st);
+        self.stage::<1, S>(sys, x, lin, h, idx, &mut st);
+        self.stage::<2, S>(sys, x, lin, h, idx, &mut st);
+        self.stage::<3, S>(sys, x, lin, h, idx, &mut st);
+        let u = &st.u;
         let Transformed { m, e: e_w, .. } = &TRANSFORMED;
         // The inactive states stay bit-for-bit x.
         let mut xn = *x;
