@@ -121,6 +121,8 @@ struct Linearization<'a, const N: usize> {
     t: f64,
     f0: &'a [f64; N],
     f_t: Option<[f64; N]>,
+    /// The states' scales, which weigh the step's error.
+    scale: &'a [f64; N],
 }
 
 /// The work arrays of a step's stages.
@@ -376,7 +378,8 @@ impl<const N: usize> Rosenbrock<N> {
     }
 
     /// One step of size h from x with linearisation `lin` and Jacobian `self.jac` (read packed),
-    /// over the active states `idx`; returns the new state and the scaled error norm, or None
+    /// over the active states `idx`; writes the new state into `xn` and returns the scaled error
+    /// norm, or None
     /// when the Newton matrix is singular.
     fn step<S: HybridSystem<N>>(
         &mut self,
@@ -384,9 +387,10 @@ impl<const N: usize> Rosenbrock<N> {
         x: &[f64; N],
         lin: &Linearization<'_, N>,
         h: f64,
-        scale: &[f64; N],
         idx: &[usize],
-    ) -> Option<([f64; N], f64)> {
+        xn: &mut [f64; N],
+    ) -> Option<f64> {
+        let scale = lin.scale;
         let jac = &self.jac_packed;
         let na = idx.len();
         // Steps near h_W keep it (with none, h_W is NaN and so is the ratio).
@@ -431,7 +435,7 @@ impl<const N: usize> Rosenbrock<N> {
         let u = &st.u;
         let Transformed { m, e: e_w, .. } = &TRANSFORMED;
         // The inactive states stay bit-for-bit x.
-        let mut xn = *x;
+        *xn = *x;
         let mut err = 0.0;
         for (r, &i) in idx.iter().enumerate() {
             let (mut inc, mut e) = (0.0, 0.0);
@@ -443,7 +447,7 @@ impl<const N: usize> Rosenbrock<N> {
             let sc = self.rtol * (scale[i] + x[i].abs().max(xn[i].abs()));
             err += (e / sc).powi(2);
         }
-        Some((xn, (err / na.max(1) as f64).sqrt()))
+        Some((err / na.max(1) as f64).sqrt())
     }
 
     /// Integrates `sys` from (t, x) to `t_end`, switching modes on the way; `log` hears of
@@ -487,7 +491,7 @@ impl<const N: usize> Rosenbrock<N> {
         // f0 is f at (t, x) when it is already known there: after the first settle, and at
         // the end of an accepted step (f_end, copied once the step's linearisation is done).
         let mut f_here = true;
-        let mut f_end = [0.0; N];
+        let (mut f_end, mut xn) = ([0.0; N], [0.0; N]);
         let mut steps = 0u64;
         let span = (t_end - *t).max(0.0);
         let budget = self.max_steps + (self.max_steps_per_second * span) as u64;
@@ -514,6 +518,7 @@ impl<const N: usize> Rosenbrock<N> {
                 t: *t,
                 f0: &f0,
                 f_t,
+                scale: &scale,
             };
             // The last rejected step size: a retry is always smaller (snapping to the end of
             // the step could otherwise restore the size just rejected, forever).
@@ -534,13 +539,13 @@ impl<const N: usize> Rosenbrock<N> {
                         message: format!("step size underflow (h = {h:e} s) at t = {t} s"),
                     });
                 }
-                let attempt = self.step(sys, x, &lin, h, &scale, idx);
-                let ok = attempt.filter(|(xn, e)| e.is_finite() && sys.admissible(xn));
+                let attempt = self.step(sys, x, &lin, h, idx, &mut xn);
+                let ok = attempt.filter(|e| e.is_finite() && sys.admissible(&xn));
                 steps += 1; // every attempt counts against the budget
                 if steps > budget {
                     return Err(over_budget(budget, span));
                 }
-                if !fresh && ok.is_none_or(|(_, e)| e > FRESH_JACOBIAN_ERROR) {
+                if !fresh && ok.is_none_or(|e| e > FRESH_JACOBIAN_ERROR) {
                     // Retry the same step with a fresh Jacobian before shrinking it.
                     self.stats.rejected += 1;
                     self.jacobian(sys, *t, x, lin.f0, &scale, idx);
@@ -548,7 +553,7 @@ impl<const N: usize> Rosenbrock<N> {
                     fresh = true;
                     continue;
                 }
-                let Some((xn, err)) = ok else {
+                let Some(err) = ok else {
                     self.stats.rejected += 1;
                     self.h = 0.25 * h;
                     rejected_h = h;
@@ -570,7 +575,7 @@ impl<const N: usize> Rosenbrock<N> {
                 let g_end = sys.rhs_and_max_event(*t + h, &xn, &mut f_end);
                 self.stats.rhs_evals += 1;
                 if g_end > 0.0 {
-                    let (tau, xe, tries) = self.locate(sys, x, &lin, h, &scale, idx);
+                    let (tau, xe, tries) = self.locate(sys, x, &lin, h, idx);
                     steps += tries; // the location's trial steps count against the budget
                     *t += tau;
                     *x = xe;
@@ -603,12 +608,12 @@ impl<const N: usize> Rosenbrock<N> {
         x: &[f64; N],
         lin: &Linearization<'_, N>,
         h: f64,
-        scale: &[f64; N],
         idx: &[usize],
     ) -> (f64, [f64; N], u64) {
         let mut tries = 0u64;
         let at = |tau: f64, me: &mut Self| -> Option<([f64; N], f64)> {
-            let (xn, _) = me.step(sys, x, lin, tau, scale, idx)?;
+            let mut xn = [0.0; N];
+            me.step(sys, x, lin, tau, idx, &mut xn)?;
             Some((xn, max_event(sys, lin.t + tau, &xn)))
         };
         let (mut lo, mut g_lo) = (0.0, max_event(sys, lin.t, x).min(0.0));
