@@ -379,8 +379,7 @@ impl<const N: usize> Rosenbrock<N> {
 
     /// One step of size h from x with linearisation `lin` and Jacobian `self.jac` (read packed),
     /// over the active states `idx`; writes the new state into `xn` and returns the scaled error
-    /// norm, or None
-    /// when the Newton matrix is singular.
+    /// norm, or None when the Newton matrix is singular.
     fn step<S: HybridSystem<N>>(
         &mut self,
         sys: &S,
