@@ -87,7 +87,7 @@ impl Fluid {
     /// The root of ϑ(p) = e^s \[Pa\], and e^{−s}. With a = ε p0 e^{−s}, the root is
     /// p = p_l + δ, p_l the liquid's own root and δ = −β ln(1 − a/p) the air's correction.
     /// Where that correction is small beside p (the loaded chamber) δ comes from series in
-    /// closed form, with one division and no transcendental function beyond e^{−s}; far below
+    /// closed form, with three divisions and no transcendental function beyond e^{−s}; far below
     /// β (the chamber at tank pressure, the cavitating one) [`Self::solve_pressure_low`];
     /// elsewhere, and should that not converge, the bracketed Newton on ln p.
     pub fn root(&self, s: f64) -> (f64, f64) {
@@ -105,10 +105,11 @@ impl Fluid {
             // under 1e-16 of its sum.
             let rho = beta * z0 * inv;
             if z0 <= 1e-6 && rho <= 1e-4 {
-                let chord = 1.0 - rho * (1.0 - rho * (1.0 - rho * (1.0 - rho))); // 1/(1 + ρ)
+                // Two divisions, not their series: a division's latency is shorter than that
+                // of three or four dependent multiply-adds.
+                let chord = (1.0 + rho).recip();
                 let delta0 = beta * z0 * (1.0 + 0.5 * z0) * chord;
-                let d = delta0 * inv;
-                let z = z0 * (1.0 - d * (1.0 - d * (1.0 - d))); // a/(p_l + δ₀)
+                let z = z0 / (1.0 + delta0 * inv); // a/(p_l + δ₀)
                 let minus_ln_1mz = z * (1.0 + z * (0.5 + z * (1.0 / 3.0))); // −ln(1 − z)
                 let delta = delta0 - (delta0 - beta * minus_ln_1mz) * chord;
                 return (p_liq + delta, e_ms);
