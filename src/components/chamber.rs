@@ -88,7 +88,7 @@ impl Fluid {
     /// p = p_l + δ, p_l the liquid's own root and δ = −β ln(1 − a/p) the air's correction.
     /// Where that correction is small beside p (the loaded chamber) δ comes from series in
     /// closed form, with three divisions and no transcendental function beyond e^{−s}; far below
-    /// β (the chamber at tank pressure, the cavitating one) [`Self::solve_pressure_low`];
+    /// β (the chamber at tank pressure, the cavitating one) `solve_pressure_low`;
     /// elsewhere, and should that not converge, the bracketed Newton on ln p.
     pub fn root(&self, s: f64) -> (f64, f64) {
         let (p0, beta) = (P_AIR_REF_PA, self.beta);
