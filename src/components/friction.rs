@@ -24,11 +24,11 @@ impl Friction {
     /// Sliding friction \[N\] opposing motion in direction `dir` (±1; the sign of v except at
     /// the instant of breakaway, where v = 0): F = dir (F_c + (F_s − F_c) e^{−(v/v_s)²}) + b v.
     pub fn sliding<T: Real>(&self, v: T, dir: f64) -> T {
-        if self.f_s == self.f_c {
-            // No Stribeck term: the exponential would be multiplied by 0.
+        let r = v / self.v_s;
+        // No Stribeck term, or one below e^{−50} ≈ 2e-22 of F_s − F_c: no exponential.
+        if self.f_s == self.f_c || (r * r).re() > 50.0 {
             return T::cst(self.f_c * dir) + v * self.b;
         }
-        let r = v / self.v_s;
         ((-r * r).exp() * (self.f_s - self.f_c) + self.f_c) * dir + v * self.b
     }
 }
