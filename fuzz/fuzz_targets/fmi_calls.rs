@@ -433,8 +433,9 @@ const EMPTY: Slot = Slot { c: null_mut(), t: 0.0 };
 /// (magic-checked) dereference stays inside it; filled with a pattern that is no magic.
 #[repr(C, align(16))]
 struct Foreign([u8; FOREIGN_BYTES]);
-/// The instance holds the model inline: the 31 states' Jacobian and the valve members (12 kB).
-const FOREIGN_BYTES: usize = 32768;
+/// The instance holds the model inline: the 31 states' Jacobian, its packed copy, the Newton
+/// matrix's factors and inverse (4 × 7.7 kB) and the valve members.
+const FOREIGN_BYTES: usize = 65536;
 const _: () = assert!(std::mem::size_of::<Instance<ExportedModel>>() + 64 <= FOREIGN_BYTES);
 
 struct World {
