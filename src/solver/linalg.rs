@@ -1,5 +1,24 @@
 //! Dense LU with partial pivoting for the small Newton matrices of the integrator.
 
+/// Evaluates `$call` with `$k` bound to the block size `$n`, in a copy of its own for each size
+/// up to 16 (the loop bounds then known to the compiler: at the sizes of the integrator's
+/// blocks the loops' bookkeeping, not the arithmetic, costs the most), with the run-time value
+/// beyond.
+macro_rules! by_block_size {
+    ($n:expr, |$k:ident| $call:expr) => {
+        by_block_size!(@ $n, $k, $call, 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16)
+    };
+    (@ $n:expr, $k:ident, $call:expr, $($size:literal)*) => {
+        match $n {
+            $($size => {
+                let $k = $size;
+                $call
+            })*
+            $k => $call,
+        }
+    };
+}
+
 /// A scratch N×N matrix whose leading n×n block the caller writes and [`Lu::factor`] then
 /// overwrites with its LU factors, in place: no per-step zeroing or copying of the whole array.
 #[derive(Clone, Debug)]
@@ -34,16 +53,7 @@ impl<const N: usize> Lu<N> {
     /// states there); false when it is singular to working precision or not finite, and the
     /// block then holds no usable factors.
     pub fn factor(&mut self, n: usize) -> bool {
-        // A copy for each small n, as for the solves.
-        macro_rules! by_size {
-            ($($k:literal)*) => {
-                match n {
-                    $($k => self.factor_n($k),)*
-                    n => self.factor_n(n),
-                }
-            };
-        }
-        by_size!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16)
+        by_block_size!(n, |k| self.factor_n(k))
     }
 
     #[inline(always)]
@@ -107,15 +117,7 @@ impl<const N: usize> Lu<N> {
     /// formed (the same solution as [`Lu::solve`] to rounding).
     pub fn solve_by_inverse(&self, b: &mut [f64; N]) {
         debug_assert!(self.inverted, "invert() first");
-        macro_rules! by_size {
-            ($($k:literal)*) => {
-                match self.n {
-                    $($k => self.inverse_times(b, $k),)*
-                    n => self.inverse_times(b, n),
-                }
-            };
-        }
-        by_size!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16)
+        by_block_size!(self.n, |k| self.inverse_times(b, k))
     }
 
     #[inline(always)]
@@ -138,17 +140,7 @@ impl<const N: usize> Lu<N> {
     /// Solves A x = b in place for the leading n entries of b, with the factors of the last
     /// successful [`Lu::factor`].
     pub fn solve(&self, b: &mut [f64; N]) {
-        // Each small n gets its own copy with the loop bounds known: at the sizes of the
-        // integrator's blocks the loops' bookkeeping, not the arithmetic, costs the most.
-        macro_rules! by_size {
-            ($($k:literal)*) => {
-                match self.n {
-                    $($k => self.solve_n(b, $k),)*
-                    n => self.solve_n(b, n),
-                }
-            };
-        }
-        by_size!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16)
+        by_block_size!(self.n, |k| self.solve_n(b, k))
     }
 
     #[inline(always)]
