@@ -465,11 +465,11 @@ def profile(S) -> dict:
 
 
 PROFILE_GROUPS = [
-    ("chamber pressure p(s): `Fluid::pressure` and its exp/log/expm1/log1p calls",
+    ("chamber pressure p(s): `Fluid::root`, `Fluid::pressure_at_root` and their libm calls",
      r"^src/components/chamber\.rs", r"(chamber|Fluid::)"),
-    ("Newton-matrix LU: `Lu::factor` + `Lu::solve`", r"^src/solver/linalg\.rs", None),
+    ("Newton matrix: `Lu::factor`, `Lu::solve`, `Lu::invert`, `Lu::solve_by_inverse`", r"^src/solver/linalg\.rs", None),
     ("Rosenbrock stages, error norm, step control, event location", r"^src/solver/", r"(rosenbrock|do_step|integrate)"),
-    ("valve edges: `SpoolValve::flows/edge`, `Orifice::flow` incl. tanh", r"^src/components/(orifice|spool_valve)\.rs",
+    ("valve edges: `SpoolValve::flows/edge`, `OrificeLaw::flow` incl. tanh", r"^src/components/(orifice|spool_valve)\.rs",
      r"(→ tanh|SpoolValve|Orifice)"),
     ("rest of the model: `Dynamics::point/rhs/events`, friction, inputs, outputs", r"^src/(model/|components/)", r"(Dynamics|model::)"),
     ("FMI layer (`src/fmi2`)", r"^src/fmi2/", r"fmi2"),
