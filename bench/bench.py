@@ -467,7 +467,7 @@ def profile(S) -> dict:
 PROFILE_GROUPS = [
     ("chamber pressure p(s): `Fluid::root`, `Fluid::pressure_at_root` and their libm calls",
      r"^src/components/chamber\.rs", r"(chamber|Fluid::)"),
-    ("Newton matrix: `Lu::factor`, `Lu::solve`, `Lu::invert`, `Lu::solve_by_inverse`", r"^src/solver/linalg\.rs", None),
+    ("Newton matrix: `Lu::factor`, `Lu::solve`, `Lu::invert`", r"^src/solver/linalg\.rs", None),
     ("Rosenbrock stages, error norm, step control, event location", r"^src/solver/", r"(rosenbrock|do_step|integrate)"),
     ("valve edges: `SpoolValve::flows/edge`, `OrificeLaw::flow` incl. tanh", r"^src/components/(orifice|spool_valve)\.rs",
      r"(→ tanh|SpoolValve|Orifice)"),

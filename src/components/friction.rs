@@ -25,11 +25,12 @@ impl Friction {
     /// the instant of breakaway, where v = 0): F = dir (F_c + (F_s − F_c) e^{−(v/v_s)²}) + b v.
     pub fn sliding<T: Real>(&self, v: T, dir: f64) -> T {
         let r = v / self.v_s;
+        let r2 = r * r;
         // No Stribeck term, or one below e^{−50} ≈ 2e-22 of F_s − F_c: no exponential.
-        if self.f_s == self.f_c || (r * r).re() > 50.0 {
+        if self.f_s == self.f_c || r2.re() > 50.0 {
             return T::cst(self.f_c * dir) + v * self.b;
         }
-        ((-r * r).exp() * (self.f_s - self.f_c) + self.f_c) * dir + v * self.b
+        ((-r2).exp() * (self.f_s - self.f_c) + self.f_c) * dir + v * self.b
     }
 }
 

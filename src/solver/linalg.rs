@@ -96,8 +96,8 @@ impl<const N: usize> Lu<N> {
         true
     }
 
-    /// Forms A⁻¹ from the factors of the last successful [`Lu::factor`] (n solves), for
-    /// [`Lu::solve_by_inverse`]; once per factorisation.
+    /// Forms A⁻¹ from the factors of the last successful [`Lu::factor`] (n substitutions);
+    /// [`Lu::solve`] multiplies by it from then on, until the next factorisation.
     pub fn invert(&mut self) {
         if self.inverted {
             return;
@@ -105,19 +105,12 @@ impl<const N: usize> Lu<N> {
         for k in 0..self.n {
             let mut e = [0.0; N];
             e[k] = 1.0;
-            self.solve(&mut e);
+            self.substitute(&mut e);
             for (row, &v) in self.inv.iter_mut().zip(&e[..self.n]) {
                 row[k] = v;
             }
         }
         self.inverted = true;
-    }
-
-    /// x = A⁻¹ b in place for the leading n entries of b, with the inverse [`Lu::invert`]
-    /// formed (the same solution as [`Lu::solve`] to rounding).
-    pub fn solve_by_inverse(&self, b: &mut [f64; N]) {
-        debug_assert!(self.inverted, "invert() first");
-        by_block_size!(self.n, |k| self.inverse_times(b, k))
     }
 
     #[inline(always)]
@@ -138,8 +131,18 @@ impl<const N: usize> Lu<N> {
     }
 
     /// Solves A x = b in place for the leading n entries of b, with the factors of the last
-    /// successful [`Lu::factor`].
+    /// successful [`Lu::factor`]: by the product with A⁻¹ once [`Lu::invert`] formed it (the
+    /// same solution to rounding), by substitution before.
     pub fn solve(&self, b: &mut [f64; N]) {
+        if self.inverted {
+            by_block_size!(self.n, |k| self.inverse_times(b, k))
+        } else {
+            self.substitute(b)
+        }
+    }
+
+    /// [`Lu::solve`] by forward and back substitution.
+    fn substitute(&self, b: &mut [f64; N]) {
         by_block_size!(self.n, |k| self.solve_n(b, k))
     }
 
@@ -211,11 +214,11 @@ mod tests {
         let mut lu = Lu::new();
         lu.a = a;
         assert!(lu.factor(4));
-        lu.invert();
         let mut b1 = [1.0, -2.0, 0.5, 3.0];
         let mut b2 = b1;
         lu.solve(&mut b1);
-        lu.solve_by_inverse(&mut b2);
+        lu.invert();
+        lu.solve(&mut b2);
         for i in 0..4 {
             assert!(
                 (b1[i] - b2[i]).abs() <= 1e-15 * b1[i].abs().max(1.0),

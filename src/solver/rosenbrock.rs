@@ -370,11 +370,7 @@ impl<const N: usize> Rosenbrock<N> {
             }
             us[r] = h_gamma * v;
         }
-        if self.w_age >= W_AGE_FOR_INVERSE {
-            self.lu.solve_by_inverse(us); // formed by `step`
-        } else {
-            self.lu.solve(us);
-        }
+        self.lu.solve(us); // by W⁻¹ once `step` formed it
     }
 
     /// One step of size h from x with linearisation `lin` and Jacobian `self.jac` (read packed),
