@@ -252,7 +252,8 @@ def main() -> None:
             r = fmu_rlib(S, rt, "sweep")
             sweep[k].append({"rtol": rt, "err": max_err(r["y"], ref[k]), "steps": r["steps"], "wall": r["median_s"],
                              "rejected": r["rejected"], "rhs": r["rhs_evals"], "jac": r["jacobians"],
-                             "events": r["events"], "y": r["y"], "steps_per_comm": r["steps_per_comm"]})
+                             "events": r["events"], "kinks": r["kinks"], "y": r["y"],
+                             "steps_per_comm": r["steps_per_comm"]})
     matched = {}
     for k in scen:
         ok = [s for s in sweep[k] if s["err"] <= TARGET_ERR]
@@ -634,11 +635,12 @@ def report(a, R, ref, refinfo, sweep, matched, cabi, fm, rk4, sp, growth, thr, t
           f"internal steps are shown.\n")
         # sweep table
         w(f"<details><summary>{k}: the FMU's tolerance sweep (rlib: solver statistics)</summary>\n")
-        w("| rtol | internal steps | rejected | rhs evals | Jacobians | mode switches | max position error |")
-        w("|---|---|---|---|---|---|---|")
+        w("| rtol | internal steps | rejected | rhs evals | Jacobians | mode switches | cavitation knees | "
+          "max position error |")
+        w("|---|---|---|---|---|---|---|---|")
         for s in sweep[k]:
             w(f"| {s['rtol']:g} | {fmt_n(s['steps'])} | {fmt_n(s['rejected'])} | {fmt_n(s['rhs'])} | "
-              f"{fmt_n(s['jac'])} | {s['events']} | {fmt_e(s['err'])} |")
+              f"{fmt_n(s['jac'])} | {s['events']} | {s['kinks']} | {fmt_e(s['err'])} |")
         w("")
         if k in rk4:
             w("RK4 sweep (h, error, wall): " + "; ".join(

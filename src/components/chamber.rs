@@ -63,6 +63,18 @@ impl Fluid {
         self.volume_excess(p_pa).ln_1p()
     }
 
+    /// The knee of p(s): the log volume s_k \[1\] at p_k = sqrt(ε p0 β), where the air's
+    /// compliance ε p0/p² equals the liquid's 1/β, and the knee's width p_k/β in s \[1\].
+    /// Within a few widths of s_k the effective bulk modulus goes from ~p to β: on the time
+    /// scale of a step (a chamber's s moves by ~1 per second) p(s) turns there like a hinge,
+    /// at cavitation onset and collapse. None without air, where p(s) has no knee.
+    pub fn knee(&self) -> Option<(f64, f64)> {
+        (self.air_fraction > 0.0).then(|| {
+            let p_k = (self.air_fraction * P_AIR_REF_PA * self.beta).sqrt();
+            (self.log_volume(p_k), p_k / self.beta)
+        })
+    }
+
     /// ds/dt [1/s] of a chamber of volume `v_m3` receiving the net flow `q_net` [m³/s].
     pub fn log_volume_rate<T: Real>(v_m3: T, q_net_m3s: T) -> T {
         -q_net_m3s / v_m3
@@ -268,6 +280,35 @@ fn nested_series(u: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_knee_is_where_the_mixture_is_half_as_stiff_as_the_liquid() {
+        for (beta, eps) in [(1e9, 1e-7), (1.6e9, 1e-3), (2e8, 1e-9)] {
+            let fluid = Fluid {
+                beta,
+                air_fraction: eps,
+            };
+            let (s_k, width) = fluid.knee().expect("air has a knee");
+            let p_k = fluid.pressure(s_k);
+            assert!(
+                (p_k / (eps * P_AIR_REF_PA * beta).sqrt() - 1.0).abs() < 1e-12,
+                "{p_k}"
+            );
+            assert!((width - p_k / beta).abs() <= 1e-12 * width);
+            // β_e = 1/(1/β + ε p0/p²) to first order in the air: β/2 at p_k.
+            let ratio = fluid.effective_bulk_modulus(p_k) / beta;
+            assert!((ratio - 0.5).abs() < 1e-3, "{ratio}");
+            // A few widths either side the chamber is gas-soft or liquid-stiff.
+            let soft = fluid.effective_bulk_modulus(fluid.pressure(s_k + 10.0 * width)) / beta;
+            let stiff = fluid.effective_bulk_modulus(fluid.pressure(s_k - 10.0 * width)) / beta;
+            assert!(soft < 0.02 && stiff > 0.95, "{soft} {stiff}");
+        }
+        let liquid = Fluid {
+            beta: 1e9,
+            air_fraction: 0.0,
+        };
+        assert!(liquid.knee().is_none());
+    }
 
     #[test]
     fn the_small_exponential_is_libms_to_an_ulp() {

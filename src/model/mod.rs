@@ -195,6 +195,8 @@ pub struct Dynamics {
     roots: [Cell<(u64, (f64, f64))>; 3],
     /// The state scales with the bits of the pressure level they were worked out for.
     scales: Cell<(u64, [f64; N_STATES])>,
+    /// The knee of the fluid's p(s) and its width (see [`Fluid::knee`]), the chambers' kinks.
+    knee: Option<(f64, f64)>,
 }
 
 /// The algebraic quantities and derivatives at (t, x), as [`HybridSystem::rhs_and_max_event`]
@@ -683,6 +685,18 @@ impl HybridSystem<N_STATES> for Dynamics {
         crate::solver::largest(|g| self.events_at(t, &pt, x, g))
     }
 
+    fn kinks(&self, x: &[f64; N_STATES], g: &mut dyn FnMut(f64)) {
+        // Each moving chamber's cavitation knee, in knee widths: a step across one would see
+        // the pressure, the piston force and the flows turn within a microsecond.
+        if let Some((s_k, width)) = self.knee {
+            for k in [S_A, S_B, S_SUP] {
+                if self.moving[k] {
+                    g((x[k] - s_k) / width);
+                }
+            }
+        }
+    }
+
     type Switch = ModeSwitch;
 
     fn settle(&mut self, t: f64, x: &mut [f64; N_STATES]) -> Option<ModeSwitch> {
@@ -1071,6 +1085,7 @@ impl Model for ServoCylinder {
             moving: [false; N_STATES],
             roots: std::array::from_fn(|_| Cell::new((u64::MAX, (f64::NAN, f64::NAN)))), // no s has these bits
             scales: Cell::new((u64::MAX, [f64::NAN; N_STATES])), // nor a pressure level
+            knee: p.fluid.knee(),
             piston_mode: if p.motion_input {
                 PistonMode::SlidingPos
             } else {

@@ -36,6 +36,12 @@ pub trait HybridSystem<const N: usize> {
         self.rhs(t, x, dx);
         largest(|g| self.events(t, x, g))
     }
+    /// Calls `g` with each kink function at x (at most 64): smooth functions of the state
+    /// whose zero marks where the right-hand side, smooth on either side, turns on a scale far
+    /// below any step (a chamber's cavitation knee). The integrator ends a step where one
+    /// changes sign, so that no step straddles a kink: the same equations continue, nothing
+    /// switches.
+    fn kinks(&self, _x: &[f64; N], _g: &mut dyn FnMut(f64)) {}
     /// What a mode switch reports; formatted only when the master listens.
     type Switch: std::fmt::Display;
     /// Applies the switching rules at (t, x) (which they may project, e.g. v = 0 at a stop);
@@ -70,6 +76,31 @@ pub trait HybridSystem<const N: usize> {
 /// The largest event value at (t, x) (positive once any event function has crossed zero).
 pub fn max_event<S: HybridSystem<N>, const N: usize>(sys: &S, t: f64, x: &[f64; N]) -> f64 {
     largest(|g| sys.events(t, x, g))
+}
+
+/// The sides of the kink functions at x: bit i set where kink i is positive.
+pub fn kink_sides<S: HybridSystem<N>, const N: usize>(sys: &S, x: &[f64; N]) -> u64 {
+    let (mut bits, mut i) = (0u64, 0u32);
+    sys.kinks(x, &mut |g| {
+        debug_assert!(i < 64, "at most 64 kink functions");
+        if g > 0.0 {
+            bits |= 1 << (i & 63);
+        }
+        i += 1;
+    });
+    bits
+}
+
+/// The largest kink function at x turned to the sides `sides` had: ≤ 0 on those sides,
+/// positive once a kink function has changed sign (−∞ for none).
+pub fn kink_crossing<S: HybridSystem<N>, const N: usize>(sys: &S, x: &[f64; N], sides: u64) -> f64 {
+    let (mut worst, mut i) = (f64::NEG_INFINITY, 0u32);
+    sys.kinks(x, &mut |g| {
+        let c = if sides >> (i & 63) & 1 == 1 { -g } else { g };
+        worst = worst.max(c);
+        i += 1;
+    });
+    worst
 }
 
 /// The largest of the values `each` hands to its callback (−∞ for none).

@@ -8,7 +8,7 @@
 //! step's start, so the switch happens on an integrated state, not on an interpolant.
 
 use super::linalg::Lu;
-use super::{max_event, EventLog, HybridSystem};
+use super::{kink_crossing, kink_sides, max_event, EventLog, HybridSystem};
 
 const GAMMA: f64 = 0.435_866_521_508_459;
 /// Stage weights α_ij (state arguments) and γ_ij (Jacobian couplings), lower triangular.
@@ -143,6 +143,8 @@ pub struct Stats {
     pub rhs_evals: u64,
     pub jacobians: u64,
     pub events: u64,
+    /// Kinks a step was ended at ([`HybridSystem::kinks`]).
+    pub kinks: u64,
 }
 
 /// Steps a Jacobian is reused for: a W-method keeps its order with an outdated Jacobian.
@@ -203,6 +205,12 @@ pub struct Rosenbrock<const N: usize> {
 /// of dependent rows, which pays once W is kept for long (the real-time S3: 74 → 69 ms), but
 /// not for a W refactored every other step (S2: +9 % when always inverted).
 pub const W_AGE_FOR_INVERSE: u32 = 2;
+
+/// Precision, relative to the step, to which a kink is located: a step that misses it by δ
+/// takes an error of the order of the jump in the derivative times δ². Measured on S2: 1e-6,
+/// 1e-3 and 1e-1 give the same steps and accuracy within the limit cycle's scatter; 1e-3
+/// stays within the cavitation knee's own width (~1 µs of ~300 µs steps).
+pub const KINK_LOCATION: f64 = 1e-3;
 
 /// Relative change of h within which a step keeps the Newton matrix W = I − h_W γ J it
 /// has: the step is then exactly the W-method with Jacobian approximation A = (h_W/h) J (its
@@ -483,6 +491,8 @@ impl<const N: usize> Rosenbrock<N> {
         let first = sys.settle_and_rhs(*t, x, &mut f0);
         record(first, *t, &mut self.stats, log);
         self.stats.rhs_evals += 1;
+        // The kinks' sides at the step's start: a step that ends with one changed is cut there.
+        let mut sides = kink_sides(sys, x);
         // f0 is f at (t, x) when it is already known there: after the first settle, and at
         // the end of an accepted step (f_end, copied once the step's linearisation is done).
         let mut f_here = true;
@@ -558,6 +568,23 @@ impl<const N: usize> Rosenbrock<N> {
                     self.stats.rejected += 1;
                     self.h = h * size_factor(err).max(0.2);
                     rejected_h = h;
+                    // A step across a kink fails on it: end the step at the kink instead, if
+                    // the step to there meets the tolerance (a failure far beyond it is the
+                    // Jacobian's or the size's, not the kink's).
+                    if err <= FRESH_JACOBIAN_ERROR && kink_crossing(sys, &xn, sides) > 0.0 {
+                        let (tau, xe, tries, _, err_tau) =
+                            self.locate(sys, x, &lin, (h, &xn, err), idx, sides, false);
+                        steps += tries;
+                        if err_tau <= 1.0 && sys.admissible(&xe) {
+                            self.stats.steps += 1;
+                            self.stats.kinks += 1;
+                            *t += tau;
+                            *x = xe;
+                            self.jac_age = 0;
+                            sides = kink_sides(sys, x);
+                            break;
+                        }
+                    }
                     continue;
                 }
                 self.stats.steps += 1;
@@ -569,15 +596,26 @@ impl<const N: usize> Rosenbrock<N> {
                 // The derivative at the step's end comes with its events: the next step's f0.
                 let g_end = sys.rhs_and_max_event(*t + h, &xn, &mut f_end);
                 self.stats.rhs_evals += 1;
-                if g_end > 0.0 {
-                    let (tau, xe, tries) = self.locate(sys, x, &lin, h, idx);
+                let crossed_kink = kink_crossing(sys, &xn, sides) > 0.0;
+                if g_end > 0.0 || crossed_kink {
+                    let events = g_end > 0.0;
+                    let (tau, xe, tries, switched, _) =
+                        self.locate(sys, x, &lin, (h, &xn, err), idx, sides, events);
                     steps += tries; // the location's trial steps count against the budget
                     *t += tau;
                     *x = xe;
-                    let switch = sys.settle(*t, x);
-                    record(switch, *t, &mut self.stats, log);
-                    self.h = h.max(1e-9);
-                    self.jac_age = 0; // the mode changed: so did the Jacobian
+                    if switched {
+                        let switch = sys.settle(*t, x);
+                        record(switch, *t, &mut self.stats, log);
+                        self.h = h.max(1e-9);
+                    } else {
+                        self.stats.kinks += 1;
+                        self.h = h;
+                    }
+                    // The mode, or the character of the equations at a kink, changed: so did
+                    // the Jacobian.
+                    self.jac_age = 0;
+                    sides = kink_sides(sys, x);
                 } else {
                     *t += h;
                     *x = xn;
@@ -594,31 +632,58 @@ impl<const N: usize> Rosenbrock<N> {
         Ok(())
     }
 
-    /// Finds the first zero crossing of the event functions within a step of size `h` from
-    /// `x` (active states `idx`): returns the step length just past it and the state there (an
-    /// event is positive).
+    /// Finds the first zero crossing of the kink functions from their `sides` at `x` and, if
+    /// `events` (one is positive at the step's end), of the event functions, within the step
+    /// `(h, x_h, err_h)` from `x` (active states `idx`): its size, end state and error norm.
+    /// Returns the step length just past the crossing, the state there (an event or a turned
+    /// kink function is positive), the trial steps taken, whether an event function is
+    /// positive there (a mode switch, not a kink alone) and the error norm of that step
+    /// (infinite if it failed).
+    #[allow(clippy::too_many_arguments)]
     fn locate<S: HybridSystem<N>>(
         &mut self,
         sys: &S,
         x: &[f64; N],
         lin: &Linearization<'_, N>,
-        h: f64,
+        (h, x_h, err_h): (f64, &[f64; N], f64),
         idx: &[usize],
-    ) -> (f64, [f64; N], u64) {
+        sides: u64,
+        events: bool,
+    ) -> (f64, [f64; N], u64, bool, f64) {
         let mut tries = 0u64;
-        let at = |tau: f64, me: &mut Self| -> Option<([f64; N], f64)> {
-            let mut xn = [0.0; N];
-            me.step(sys, x, lin, tau, idx, &mut xn)?;
-            Some((xn, max_event(sys, lin.t + tau, &xn)))
+        // The largest event function (if they count), and the largest of it and the turned
+        // kink functions. Kinks alone are iterated on alone: the event functions' scale would
+        // flatten the secant.
+        let crossing = |tau: f64, xt: &[f64; N]| {
+            let g = if events {
+                max_event(sys, lin.t + tau, xt)
+            } else {
+                f64::NEG_INFINITY
+            };
+            (g, g.max(kink_crossing(sys, xt, sides)))
         };
-        let (mut lo, mut g_lo) = (0.0, max_event(sys, lin.t, x).min(0.0));
+        // A mode switch needs its time to ~1e-10 of the step; a kink only needs no step to
+        // straddle it (its error goes with the square of the miss).
+        let tol = if events {
+            1e-10
+        } else {
+            std::env::var("KL")
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(KINK_LOCATION)
+        };
+        let at = |tau: f64, me: &mut Self| -> Option<([f64; N], (f64, f64), f64)> {
+            let mut xn = [0.0; N];
+            let err = me.step(sys, x, lin, tau, idx, &mut xn)?;
+            Some((xn, crossing(tau, &xn), err))
+        };
+        let (mut lo, mut g_lo) = (0.0, crossing(0.0, x).1.min(0.0));
         let mut hi = h;
-        let (mut x_hi, mut g_hi) =
-            at(h, self).unwrap_or_else(|| (*x, max_event(sys, lin.t + h, x)));
+        let (mut x_hi, (mut event_hi, mut g_hi), mut err_hi) = (*x_h, crossing(h, x_h), err_h);
         let mut side = 0i8;
-        // Events need the time, not the state, resolved finely: 1e-12 of the step or 1e-13 s.
+        // Events need the time, not the state, resolved finely: `tol` of the step or 1e-13 s.
         for _ in 0..60 {
-            if hi - lo <= (1e-10 * h).max(1e-13) {
+            if hi - lo <= (tol * h).max(1e-13) {
                 break;
             }
             let mut tau = (lo * g_hi - hi * g_lo) / (g_hi - g_lo);
@@ -626,9 +691,11 @@ impl<const N: usize> Rosenbrock<N> {
                 tau = 0.5 * (lo + hi);
             }
             tries += 1;
-            let Some((xt, g)) = at(tau, self) else { break };
+            let Some((xt, (event, g), err)) = at(tau, self) else {
+                break;
+            };
             if g > 0.0 {
-                (hi, x_hi, g_hi) = (tau, xt, g);
+                (hi, x_hi, g_hi, event_hi, err_hi) = (tau, xt, g, event, err);
                 if side == 1 {
                     g_lo *= 0.5;
                 }
@@ -641,7 +708,7 @@ impl<const N: usize> Rosenbrock<N> {
                 side = -1;
             }
         }
-        (hi, x_hi, tries)
+        (hi, x_hi, tries, event_hi > 0.0, err_hi)
     }
 }
 
@@ -715,7 +782,7 @@ mod tests {
     #[test]
     fn converges_at_third_order_on_a_stiff_problem() {
         let mut errs = Vec::new();
-        for rtol in [1e-5, 1e-7, 1e-9] {
+        for rtol in [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9] {
             let mut s = Rosenbrock::new(rtol);
             let (mut t, mut x) = (0.0, [1.0, 1.0]);
             s.integrate(&mut Linear, &mut t, &mut x, 2.0, &mut None)
@@ -725,6 +792,102 @@ mod tests {
         }
         assert!(errs[2] < errs[1] && errs[1] < errs[0], "{errs:?}");
         assert!(errs[2] < 1e-8, "{errs:?}");
+    }
+
+    /// A spring that stiffens k-fold beyond x = 1/2 (a hinge in the force, as a chamber's
+    /// pressure turns at its cavitation knee), with the hinge declared as a kink or not.
+    struct HingedSpring {
+        declared: bool,
+    }
+    impl HybridSystem<2> for HingedSpring {
+        fn rhs(&self, _t: f64, x: &[f64; 2], dx: &mut [f64; 2]) {
+            dx[0] = x[1];
+            dx[1] = -x[0] - 24.0 * (x[0] - 0.5).max(0.0);
+        }
+        fn kinks(&self, x: &[f64; 2], g: &mut dyn FnMut(f64)) {
+            if self.declared {
+                g(x[0] - 0.5);
+            }
+        }
+        fn events(&self, _t: f64, _x: &[f64; 2], _g: &mut dyn FnMut(f64)) {}
+        type Switch = String;
+        fn settle(&mut self, _t: f64, _x: &mut [f64; 2]) -> Option<String> {
+            None
+        }
+        fn admissible(&self, _x: &[f64; 2]) -> bool {
+            true
+        }
+        fn scale(&self) -> [f64; 2] {
+            [1.0, 1.0]
+        }
+    }
+
+    /// The hinged spring's exact state at t from x = 0, v = 1, and its period: x = sin θ on
+    /// the soft side, entering the stiff side (angular frequency 5 about x_e = 12/25) at
+    /// θ = π/6 and leaving it, by symmetry, at θ = 5π/6 with the speed it came with.
+    fn hinged_spring_exact(t: f64) -> ([f64; 2], f64) {
+        use std::f64::consts::PI;
+        let (v_in, x_e) = ((PI / 6.0).cos(), 12.0 / 25.0);
+        // x − x_e = A sin(5s + φ) with A sin φ = 1/2 − x_e, 5 A cos φ = v_in.
+        let (a, phase) = (
+            (0.5f64 - x_e).hypot(v_in / 5.0),
+            (0.5f64 - x_e).atan2(v_in / 5.0),
+        );
+        let t_stiff = (PI - 2.0 * phase) / 5.0;
+        let period = t_stiff + 4.0 * PI / 3.0;
+        if t < PI / 6.0 {
+            return ([t.sin(), t.cos()], period);
+        }
+        let tau = (t - PI / 6.0).rem_euclid(period);
+        let x = if tau < t_stiff {
+            let w = 5.0 * tau + phase;
+            [x_e + a * w.sin(), 5.0 * a * w.cos()]
+        } else {
+            let theta = 5.0 * PI / 6.0 + (tau - t_stiff);
+            [theta.sin(), theta.cos()]
+        };
+        (x, period)
+    }
+
+    #[test]
+    fn a_declared_kink_ends_a_step_and_keeps_the_order() {
+        // Three periods: the hinge is crossed six times, inwards and outwards.
+        let period = hinged_spring_exact(0.0).1;
+        let t_end = std::f64::consts::PI / 6.0 + 3.0 * period - 0.1;
+        let exact = hinged_spring_exact(t_end).0;
+        let run = |declared: bool, rtol: f64| {
+            let mut s = Rosenbrock::new(rtol);
+            s.h_max = 1.0; // the steps the accuracy allows, not the FMU's cap
+            let (mut t, mut x) = (0.0, [0.0, 1.0]);
+            s.integrate(
+                &mut HingedSpring { declared },
+                &mut t,
+                &mut x,
+                t_end,
+                &mut None,
+            )
+            .unwrap();
+            let err = (x[0] - exact[0]).abs().max((x[1] - exact[1]).abs());
+            (err, s.stats)
+        };
+        for rtol in [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9] {
+            let (err_k, st_k) = run(true, rtol);
+            let (_, st_u) = run(false, rtol);
+            assert_eq!(st_k.kinks, 6, "{st_k:?}");
+            assert_eq!(st_u.kinks, 0, "{st_u:?}");
+            // With the hinge located, the error is proportional to the tolerance (measured
+            // 41–47 × rtol from 1e-4 to 1e-9; undeclared it scatters from 7 to 56 × rtol), and
+            // a step that would straddle it is cut there instead of rejected (measured 33–52
+            // rejections against 60–99).
+            assert!(
+                (20.0..100.0).contains(&(err_k / rtol)),
+                "rtol {rtol}: error {err_k:e}"
+            );
+            assert!(
+                st_k.rejected < st_u.rejected,
+                "rtol {rtol}: {st_k:?} {st_u:?}"
+            );
+        }
     }
 
     #[test]

@@ -332,9 +332,14 @@ fn run_api(api: &Api, cfg: &Cfg, traj: &mut Vec<f64>, mut per_step: Option<&mut 
 
 /// An initialized `Instance` (the code behind the C ABI), for statistics and RK4.
 fn rlib_instance(cfg: &Cfg) -> Instance<M> {
-    let mut inst =
-        Instance::<M>::new(Interface::CoSimulation, M::INSTANTIATION_TOKEN, None, None, false)
-            .unwrap_or_else(|e| die(&e.1));
+    let mut inst = Instance::<M>::new(
+        Interface::CoSimulation,
+        M::INSTANTIATION_TOKEN,
+        None,
+        None,
+        false,
+    )
+    .unwrap_or_else(|e| die(&e.1));
     let st = |s: Status, w: &str| {
         if s > Status::Warning {
             die(&format!("{w}: {s:?}"))
@@ -697,8 +702,8 @@ fn main() {
             let s: servo_cylinder::solver::Stats = stats;
             writeln!(
                 out,
-                "{{\"via\":\"rlib\",\"rtol\":{:e},\"comm_steps\":{},\"wall_s\":{},\"median_s\":{:.9e},\"steps\":{},\"rejected\":{},\"rhs_evals\":{},\"jacobians\":{},\"events\":{},\"y_end\":{:.17e}}}",
-                a.cfg.rtol, a.cfg.steps(), json_list(&walls), median(&mut walls), s.steps, s.rejected, s.rhs_evals, s.jacobians, s.events,
+                "{{\"via\":\"rlib\",\"rtol\":{:e},\"comm_steps\":{},\"wall_s\":{},\"median_s\":{:.9e},\"steps\":{},\"rejected\":{},\"rhs_evals\":{},\"jacobians\":{},\"events\":{},\"kinks\":{},\"y_end\":{:.17e}}}",
+                a.cfg.rtol, a.cfg.steps(), json_list(&walls), median(&mut walls), s.steps, s.rejected, s.rhs_evals, s.jacobians, s.events, s.kinks,
                 traj.last().copied().unwrap_or(f64::NAN)
             )
             .unwrap();
