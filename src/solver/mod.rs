@@ -91,13 +91,26 @@ pub fn kink_sides<S: HybridSystem<N>, const N: usize>(sys: &S, x: &[f64; N]) -> 
     bits
 }
 
-/// The largest kink function at x turned to the sides `sides` had: ≤ 0 on those sides,
-/// positive once a kink function has changed sign (−∞ for none).
-pub fn kink_crossing<S: HybridSystem<N>, const N: usize>(sys: &S, x: &[f64; N], sides: u64) -> f64 {
+/// The kinks at x on the other side than `sides` gave: bit i set where kink i turned.
+pub fn turned_kinks<S: HybridSystem<N>, const N: usize>(sys: &S, x: &[f64; N], sides: u64) -> u64 {
+    kink_sides(sys, x) ^ sides
+}
+
+/// The largest of the kink functions in `among` at x, each turned to the side `sides` gave
+/// it: ≤ 0 on those sides, positive once one has changed sign (−∞ for none). Only kinks that
+/// cross enter the location: one far from its zero would flatten the secant.
+pub fn kink_crossing<S: HybridSystem<N>, const N: usize>(
+    sys: &S,
+    x: &[f64; N],
+    sides: u64,
+    among: u64,
+) -> f64 {
     let (mut worst, mut i) = (f64::NEG_INFINITY, 0u32);
     sys.kinks(x, &mut |g| {
-        let c = if sides >> (i & 63) & 1 == 1 { -g } else { g };
-        worst = worst.max(c);
+        let bit = 1 << (i & 63);
+        if among & bit != 0 {
+            worst = worst.max(if sides & bit != 0 { -g } else { g });
+        }
         i += 1;
     });
     worst

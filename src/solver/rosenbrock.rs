@@ -8,7 +8,7 @@
 //! step's start, so the switch happens on an integrated state, not on an interpolant.
 
 use super::linalg::Lu;
-use super::{kink_crossing, kink_sides, max_event, EventLog, HybridSystem};
+use super::{kink_crossing, kink_sides, max_event, turned_kinks, EventLog, HybridSystem};
 
 const GAMMA: f64 = 0.435_866_521_508_459;
 /// Stage weights α_ij (state arguments) and γ_ij (Jacobian couplings), lower triangular.
@@ -571,9 +571,11 @@ impl<const N: usize> Rosenbrock<N> {
                     // A step across a kink fails on it: end the step at the kink instead, if
                     // the step to there meets the tolerance (a failure far beyond it is the
                     // Jacobian's or the size's, not the kink's).
-                    if err <= FRESH_JACOBIAN_ERROR && kink_crossing(sys, &xn, sides) > 0.0 {
+                    let turned = turned_kinks(sys, &xn, sides);
+                    if err <= FRESH_JACOBIAN_ERROR && turned != 0 {
+                        let kinks = (sides, turned);
                         let (tau, xe, tries, _, err_tau) =
-                            self.locate(sys, x, &lin, (h, &xn, err), idx, sides, false);
+                            self.locate(sys, x, &lin, (h, &xn, err), idx, kinks, false);
                         steps += tries;
                         if err_tau <= 1.0 && sys.admissible(&xe) {
                             self.stats.steps += 1;
@@ -596,11 +598,12 @@ impl<const N: usize> Rosenbrock<N> {
                 // The derivative at the step's end comes with its events: the next step's f0.
                 let g_end = sys.rhs_and_max_event(*t + h, &xn, &mut f_end);
                 self.stats.rhs_evals += 1;
-                let crossed_kink = kink_crossing(sys, &xn, sides) > 0.0;
-                if g_end > 0.0 || crossed_kink {
+                let turned = turned_kinks(sys, &xn, sides);
+                if g_end > 0.0 || turned != 0 {
                     let events = g_end > 0.0;
+                    let kinks = (sides, turned);
                     let (tau, xe, tries, switched, _) =
-                        self.locate(sys, x, &lin, (h, &xn, err), idx, sides, events);
+                        self.locate(sys, x, &lin, (h, &xn, err), idx, kinks, events);
                     steps += tries; // the location's trial steps count against the budget
                     *t += tau;
                     *x = xe;
@@ -632,8 +635,9 @@ impl<const N: usize> Rosenbrock<N> {
         Ok(())
     }
 
-    /// Finds the first zero crossing of the kink functions from their `sides` at `x` and, if
-    /// `events` (one is positive at the step's end), of the event functions, within the step
+    /// Finds the first zero crossing of the kink functions `(sides, turned)` (their sides at
+    /// `x`, and those turned at the step's end) and, if `events` (one is positive at the
+    /// step's end), of the event functions, within the step
     /// `(h, x_h, err_h)` from `x` (active states `idx`): its size, end state and error norm.
     /// Returns the step length just past the crossing, the state there (an event or a turned
     /// kink function is positive), the trial steps taken, whether an event function is
@@ -647,7 +651,7 @@ impl<const N: usize> Rosenbrock<N> {
         lin: &Linearization<'_, N>,
         (h, x_h, err_h): (f64, &[f64; N], f64),
         idx: &[usize],
-        sides: u64,
+        (sides, turned): (u64, u64),
         events: bool,
     ) -> (f64, [f64; N], u64, bool, f64) {
         let mut tries = 0u64;
@@ -660,7 +664,7 @@ impl<const N: usize> Rosenbrock<N> {
             } else {
                 f64::NEG_INFINITY
             };
-            (g, g.max(kink_crossing(sys, xt, sides)))
+            (g, g.max(kink_crossing(sys, xt, sides, turned)))
         };
         // A mode switch needs its time to ~1e-10 of the step; a kink only needs no step to
         // straddle it (its error goes with the square of the miss).
