@@ -98,8 +98,8 @@ impl Fluid {
 
     /// The root of ϑ(p) = e^s \[Pa\], and e^{−s}. With a = ε p0 e^{−s}, the root is
     /// p = p_l + δ, p_l the liquid's own root and δ = −β ln(1 − a/p) the air's correction.
-    /// Where that correction is small beside p (the loaded chamber) δ comes from series in
-    /// closed form, with three divisions and no transcendental function beyond e^{−s}; far below
+    /// Where that correction is small beside p (the loaded chamber) δ comes from a series in
+    /// closed form, with one division and no transcendental function beyond e^{−s}; far below
     /// β (the chamber at tank pressure, the cavitating one) `solve_pressure_low`;
     /// elsewhere, and should that not converge, the bracketed Newton on ln p.
     pub fn root(&self, s: f64) -> (f64, f64) {
@@ -111,20 +111,17 @@ impl Fluid {
         if p_liq > 0.0 {
             let inv = p_liq.recip();
             let z0 = a * inv;
-            // ρ = dδ/dp_l, the slope of the correction. With z₀ ≤ 1e-6 and ρ ≤ 1e-4 the start
-            // δ₀ = β z₀ (1 + z₀/2)/(1 + ρ) is within ~(ρ² + z₀²)·δ of the root, one chord step
-            // (slope 1 + ρ) leaves ~ρ·(ρ + z₀) of that, and every series below stops at a term
-            // under 1e-16 of its sum.
+            // ρ = β z₀/p_l, the slope of the correction. With d = δ/p_l and z = a/p =
+            // z₀/(1 + d), δ = −β ln(1 − z) reads d (1 + d) = ρ (1 + z/2 + z²/3 + …), and for
+            // z₀ ≤ 1e-6, ρ ≤ 1e-4 the right side is ρ' = ρ (1 + z₀ (1 − ρ)/2) to below 1e-16
+            // of p: d = ρ' − ρ'² + 2ρ'³ − 5ρ'⁴ (the Catalan series of the quadratic's root, its
+            // first omitted term 14ρ'⁵ below 2e-19). One division on the path, no iteration.
             let rho = beta * z0 * inv;
             if z0 <= 1e-6 && rho <= 1e-4 {
-                // Two divisions, not their series: a division's latency is shorter than that
-                // of three or four dependent multiply-adds.
-                let chord = (1.0 + rho).recip();
-                let delta0 = beta * z0 * (1.0 + 0.5 * z0) * chord;
-                let z = z0 / (1.0 + delta0 * inv); // a/(p_l + δ₀)
-                let minus_ln_1mz = z * (1.0 + z * (0.5 + z * (1.0 / 3.0))); // −ln(1 − z)
-                let delta = delta0 - (delta0 - beta * minus_ln_1mz) * chord;
-                return (p_liq + delta, e_ms);
+                let r = rho + rho * (0.5 * z0) * (1.0 - rho);
+                let r2 = r * r;
+                let d = r - r2 + r2 * r * (2.0 - 5.0 * r);
+                return (p_liq + p_liq * d, e_ms);
             }
         }
         if let Some(p) = self.solve_pressure_low(s, e_ms, ln_liquid) {
