@@ -259,10 +259,11 @@ fn a_system_at_rest_skips_its_steps_and_wakes_on_an_input() {
 
 #[test]
 fn an_fmu_state_taken_in_motion_restores_bit_for_bit() {
-    // A 5 Hz command keeps the spool and piston moving: several internal steps per
-    // communication step, the step size and the Newton matrix's h_W changing on the way. A
-    // restored run takes the very same steps, in this instance (whose scratch factors belong
-    // to a later h_W by then) and in a fresh one.
+    // A 5 Hz command keeps the spool and piston moving; a 20 g load makes the integrator
+    // switch between its explicit and implicit methods: several internal steps per
+    // communication step, the step size, the method and the Newton matrix's h_W changing on
+    // the way. A restored run takes the very same steps, in this instance (whose scratch
+    // factors belong to a later h_W by then) and in a fresh one.
     let drive = |s: &mut Sim, t_end: f64| -> Vec<u64> {
         let mut trace = Vec::new();
         s.run(t_end, 1e-3, |s| {
@@ -271,20 +272,27 @@ fn an_fmu_state_taken_in_motion_restores_bit_for_bit() {
         });
         trace
     };
-    let mut s = Sim::new(&[], 1e-6);
+    let light = [("load.m", 0.02)];
+    let mut s = Sim::new(&light, 1e-6);
     drive(&mut s, 0.3);
     let blob = s.inst.save_state();
-    let steps_before = s.stats().steps;
+    let before = s.stats();
     let expected = drive(&mut s, 0.45);
+    let after = s.stats();
     assert!(
-        s.stats().steps - steps_before > 300,
-        "several internal steps per communication step: {:?}",
-        s.stats()
+        after.steps - before.steps > 300,
+        "several internal steps per communication step: {after:?}"
+    );
+    assert!(
+        after.explicit_steps > before.explicit_steps
+            && after.steps - before.steps > after.explicit_steps - before.explicit_steps
+            && after.jacobians > before.jacobians,
+        "both methods: {before:?} {after:?}"
     );
     assert_eq!(s.inst.restore_state(&blob), Ok(()));
     s.t = 0.3;
     assert!(drive(&mut s, 0.45) == expected, "rolled back in place");
-    let mut fresh = Sim::new(&[], 1e-6);
+    let mut fresh = Sim::new(&light, 1e-6);
     assert_eq!(fresh.inst.restore_state(&blob), Ok(()));
     fresh.t = 0.3;
     assert!(

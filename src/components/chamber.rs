@@ -259,8 +259,10 @@ fn exp_small(x: f64) -> f64 {
     (q0 + q1 * x4) + q2 * (x4 * x4)
 }
 
-/// 1 + u/2 (1 + u/3 (1 + … (1 + u/8))), so that u times it is e^u − 1 to within the
-/// term u⁹/9!: for |u| ≤ 1e-2, 3e-22 of the sum.
+/// 1 + u/2 (1 + u/3 (1 + … (1 + u/n))), so that u times it is e^u − 1, with as many terms
+/// as |u| ≤ 1e-2 needs for the first omitted one, u^n/(n+1)!, to stay below 2e-17 of the sum:
+/// n = 4 up to |u| = 2e-4, 6 up to 6e-3, 8 beyond (a cavitating chamber's w = p/β is far below
+/// 2e-4, and its s mostly too).
 fn nested_series(u: f64) -> f64 {
     const INV: [f64; 7] = [
         1.0 / 8.0,
@@ -271,7 +273,17 @@ fn nested_series(u: f64) -> f64 {
         1.0 / 3.0,
         0.5,
     ];
-    INV.iter().fold(1.0, |t, &inv_n| 1.0 + u * inv_n * t)
+    let a = u.abs();
+    let from = if a <= 2e-4 {
+        4
+    } else if a <= 6e-3 {
+        2
+    } else {
+        0
+    };
+    INV[from..]
+        .iter()
+        .fold(1.0, |t, &inv_n| 1.0 + u * inv_n * t)
 }
 
 #[cfg(test)]

@@ -6,7 +6,7 @@
 
 const MAGIC: &[u8; 8] = b"FMI2STAT";
 /// Bump when the payload layout changes; older blobs are then refused with a clear message.
-pub const FORMAT_VERSION: u32 = 4;
+pub const FORMAT_VERSION: u32 = 5;
 
 /// FNV-1a, 64 bit.
 pub fn fnv1a(bytes: &[u8]) -> u64 {

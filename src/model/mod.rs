@@ -1113,7 +1113,7 @@ impl Model for ServoCylinder {
             sys,
             x,
             t: start_time,
-            solver: Rosenbrock::new(tolerance),
+            solver: Rosenbrock::new(tolerance).switching(),
             rest: None,
             skipped: false,
         })
@@ -1267,6 +1267,9 @@ impl Model for ServoCylinder {
         w.f64(self.solver.h);
         w.f64(self.solver.h_w);
         w.u32(self.solver.w_age);
+        w.u8(u8::from(self.solver.explicit));
+        w.u32(self.solver.implicit_votes);
+        w.u32(self.solver.calm_steps);
         // A Jacobian that overflowed is never used again (the next step recomputes it at the
         // same point): store it as absent so that the blob stays finite and restorable.
         let jac_ok = self.solver.jac().iter().flatten().all(|v| v.is_finite());
@@ -1302,6 +1305,12 @@ impl Model for ServoCylinder {
             return Err(format!("state blob holds an invalid W step size {h_w}"));
         }
         let w_age = r.u32()?;
+        let explicit = match r.u8()? {
+            0 => false,
+            1 => true,
+            _ => return Err("state blob holds an unknown integration method".into()),
+        };
+        let (implicit_votes, calm_steps) = (r.u32()?, r.u32()?);
         let jac_age = r.u32()?;
         let mut jac = [[0.0; N_STATES]; N_STATES];
         for row in jac.iter_mut() {
@@ -1350,6 +1359,8 @@ impl Model for ServoCylinder {
         self.solver.h = h;
         self.solver.h_w = h_w;
         self.solver.w_age = w_age;
+        (self.solver.explicit, self.solver.implicit_votes) = (explicit, implicit_votes);
+        self.solver.calm_steps = calm_steps;
         self.solver.set_jac(jac);
         self.solver.jac_age = jac_age;
         (self.rest, self.skipped) = (rest, false);

@@ -2,6 +2,7 @@
 //! with error control and located mode switches, for any [`HybridSystem`]. Knows neither FMI
 //! nor hydraulics.
 
+mod dopri;
 mod linalg;
 pub mod rosenbrock;
 

@@ -7,6 +7,7 @@
 //! bracketed and found by the Illinois method on the step length, re-integrating from the
 //! step's start, so the switch happens on an integrated state, not on an interpolant.
 
+use super::dopri;
 use super::linalg::Lu;
 use super::{kink_crossing, kink_sides, max_event, turned_kinks, EventLog, HybridSystem};
 
@@ -145,6 +146,8 @@ pub struct Stats {
     pub events: u64,
     /// Kinks a step was ended at ([`HybridSystem::kinks`]).
     pub kinks: u64,
+    /// Accepted steps taken by the explicit method (see [`Rosenbrock::switching`]).
+    pub explicit_steps: u64,
 }
 
 /// Steps a Jacobian is reused for: a W-method keeps its order with an outdated Jacobian.
@@ -182,6 +185,19 @@ pub struct Rosenbrock<const N: usize> {
     /// cavitating position servo needs 2·10³ steps per second at rtol 1e-5, 8·10⁴ at 1e-10).
     pub max_steps: u64,
     pub max_steps_per_second: f64,
+    /// Take Dormand–Prince steps while the problem is not stiff at the step its accuracy
+    /// allows, ROS34PW2 steps where it is (off: ROS34PW2 throughout). A configuration, not
+    /// state.
+    pub switching: bool,
+    /// The method in use: Dormand–Prince (true) or ROS34PW2. Part of the FMU state.
+    pub explicit: bool,
+    /// Consecutive explicit steps the implicit method would take as well (stiff, or far more
+    /// accurate than asked on a communication point): at [`IMPLICIT_VOTES`] the integrator
+    /// turns implicit. Part of the FMU state.
+    pub implicit_votes: u32,
+    /// Consecutive explicit steps since the last vote for the implicit method: at
+    /// [`CALM_STEPS`] the votes are cleared. Part of the FMU state.
+    pub calm_steps: u32,
     pub stats: Stats,
     /// Scratch for the Newton matrix and its factors, rewritten over the active block before a
     /// step reads them whenever h_W, the Jacobian or the active states changed (`lu_h`): not
@@ -198,6 +214,8 @@ pub struct Rosenbrock<const N: usize> {
     lu_na: usize,
     /// `jac` changed since `jac_packed` was copied from it (a restored state): repack.
     jac_changed: bool,
+    /// Scratch: the explicit steps' stages, written before they are read; not FMU state.
+    dp: dopri::Stages<N>,
 }
 
 /// Attempts a Newton matrix W must have served before the stages switch from the LU
@@ -211,6 +229,31 @@ pub const W_AGE_FOR_INVERSE: u32 = 2;
 /// 1e-3 and 1e-1 give the same steps and accuracy within the limit cycle's scatter; 1e-3
 /// stays within the cavitation knee's own width (~1 µs of ~300 µs steps).
 pub const KINK_LOCATION: f64 = 1e-3;
+
+/// The stiffness estimate h·|λ| of an explicit step beyond which it counts as stiff: the
+/// Dormand–Prince method's stability boundary on the negative real axis is at ≈ −3.3 (the
+/// value DOPRI5 uses, Hairer & Wanner).
+pub const STIFF_LIMIT: f64 = 3.25;
+
+/// Consecutive explicit steps for the implicit method after which the integrator turns
+/// implicit: an explicit method at its stability boundary still converges, with its step
+/// held there by rejections, so a few stiff steps are no reason to switch (DOPRI5 waits for
+/// 15 to report stiffness).
+pub const IMPLICIT_VOTES: u32 = 15;
+
+/// Consecutive explicit steps with no vote for the implicit method that clear the votes
+/// (DOPRI5's count for leaving its stiffness alarm).
+pub const CALM_STEPS: u32 = 6;
+
+/// Error norm of an explicit step that lands on a communication point below which the step
+/// counts for the implicit method: 1e-3 of the tolerance. Measured on the real-time run (S3,
+/// 1 ms steps): at rtol 1e-3 the explicit steps' errors are 1e-6 to 1e-3 and ROS34PW2 takes the
+/// same one step per millisecond, at rtol 1e-6 they are 1e-3 to 0.1 and ROS34PW2 needs 2.7.
+pub const OVERACCURATE: f64 = 1e-3;
+
+/// h·ρ(J) at or below which a fresh Jacobian hands the integration to the explicit method:
+/// well inside its stability region, so that the step can grow before it is stiff.
+pub const EXPLICIT_STABLE: f64 = 2.0;
 
 /// Relative change of h within which a step keeps the Newton matrix W = I − h_W γ J it
 /// has: the step is then exactly the W-method with Jacobian approximation A = (h_W/h) J (its
@@ -235,6 +278,10 @@ impl<const N: usize> Rosenbrock<N> {
             h_max: 1e-2,
             max_steps: 50_000,
             max_steps_per_second: 5e5,
+            switching: false,
+            explicit: false,
+            implicit_votes: 0,
+            calm_steps: 0,
             stats: Stats::default(),
             lu: Lu::new(),
             jac_packed: [[0.0; N]; N],
@@ -242,6 +289,16 @@ impl<const N: usize> Rosenbrock<N> {
             lu_idx: [0; N],
             lu_na: 0,
             jac_changed: true,
+            dp: dopri::Stages::new(),
+        }
+    }
+
+    /// The integrator that takes Dormand–Prince steps where the problem is not stiff
+    /// ([`Self::switching`]).
+    pub fn switching(self) -> Self {
+        Rosenbrock {
+            switching: true,
+            ..self
         }
     }
 
@@ -501,6 +558,9 @@ impl<const N: usize> Rosenbrock<N> {
         let span = (t_end - *t).max(0.0);
         let budget = self.max_steps + (self.max_steps_per_second * span) as u64;
         let eps_t = 1e-12 * t_end.abs().max(1.0);
+        // The longest step the next one can be: the cap, or the span of a call (the master's
+        // communication step, which steps land on).
+        let cap = self.h_max.min(span.max(eps_t));
         while t_end - *t > eps_t {
             if !std::mem::take(&mut f_here) {
                 sys.rhs(*t, x, &mut f0);
@@ -512,13 +572,29 @@ impl<const N: usize> Rosenbrock<N> {
                 });
             }
             let mut fresh = self.jac_age == 0 || self.jac_age >= MAX_JACOBIAN_AGE;
-            if fresh {
+            if self.explicit {
+                fresh = true; // no Jacobian to refresh
+            } else if fresh {
                 self.jacobian(sys, *t, x, &f0, &scale, idx);
                 self.jac_age = 1;
+                // Not stiff at the step the tolerance allows, and that step shorter than the
+                // communication step (the explicit method's higher order can make it longer):
+                // the explicit method takes over.
+                let h_next = self.h.min(self.h_max).min(t_end - *t);
+                if self.switching
+                    && self.h < cap
+                    && h_next * spectral_radius(&self.jac_packed, na) <= EXPLICIT_STABLE
+                {
+                    (self.explicit, self.implicit_votes, self.calm_steps) = (true, 0, 0);
+                }
             } else {
                 self.jac_age += 1;
             }
-            let f_t = self.time_derivative(sys, *t, x, &f0, idx);
+            let f_t = if self.explicit {
+                None // the explicit stages evaluate f at their own times
+            } else {
+                self.time_derivative(sys, *t, x, &f0, idx)
+            };
             let lin = Linearization {
                 t: *t,
                 f0: &f0,
@@ -544,7 +620,25 @@ impl<const N: usize> Rosenbrock<N> {
                         message: format!("step size underflow (h = {h:e} s) at t = {t} s"),
                     });
                 }
-                let attempt = self.step(sys, x, &lin, h, idx, &mut xn);
+                // The explicit step evaluates its last stage at the step's end: that is the
+                // end's derivative and events, should the step be accepted.
+                let (attempt, g_known, stiffness) = if self.explicit {
+                    let dp = &mut self.dp;
+                    let n = dopri::stages(sys, *t, x, lin.f0, h, idx, dp, &mut xn);
+                    let g = sys.rhs_and_max_event(*t + h, &xn, &mut f_end);
+                    self.stats.rhs_evals += n + 1;
+                    let (err, stiff) = dopri::error_and_stiffness(
+                        x, &xn, lin.f0, dp, &f_end, h, idx, &scale, self.rtol,
+                    );
+                    (Some(err), Some(g), stiff)
+                } else {
+                    (self.step(sys, x, &lin, h, idx, &mut xn), None, 0.0)
+                };
+                let size_factor = if self.explicit {
+                    dopri::size_factor
+                } else {
+                    size_factor
+                };
                 let ok = attempt.filter(|e| e.is_finite() && sys.admissible(&xn));
                 steps += 1; // every attempt counts against the budget
                 if steps > budget {
@@ -579,6 +673,7 @@ impl<const N: usize> Rosenbrock<N> {
                         steps += tries;
                         if err_tau <= 1.0 && sys.admissible(&xe) {
                             self.stats.steps += 1;
+                            self.stats.explicit_steps += u64::from(self.explicit);
                             self.stats.kinks += 1;
                             *t += tau;
                             *x = xe;
@@ -596,8 +691,34 @@ impl<const N: usize> Rosenbrock<N> {
                     5.0
                 };
                 // The derivative at the step's end comes with its events: the next step's f0.
-                let g_end = sys.rhs_and_max_event(*t + h, &xn, &mut f_end);
-                self.stats.rhs_evals += 1;
+                let g_end = g_known.unwrap_or_else(|| {
+                    self.stats.rhs_evals += 1;
+                    sys.rhs_and_max_event(*t + h, &xn, &mut f_end)
+                });
+                if self.explicit {
+                    self.stats.explicit_steps += 1;
+                    // Step after step that the implicit method takes as well, and at less
+                    // cost: stiff (the next step, at the size the error asks for, beyond the
+                    // stability boundary, where rejections hold it) or landing on the
+                    // communication point far more accurately than asked (the order-3
+                    // method takes the same step there, with fewer evaluations).
+                    let h_next = (h * grow).min(cap);
+                    let stiff = h_next * stiffness / h > STIFF_LIMIT;
+                    let capped = h >= remaining - eps_t && err < OVERACCURATE;
+                    // A step held at the boundary hovers about it: only a run of steps clear
+                    // of it (DOPRI5's six) clears the votes.
+                    if stiff || capped {
+                        (self.implicit_votes, self.calm_steps) = (self.implicit_votes + 1, 0);
+                    } else {
+                        self.calm_steps += 1;
+                        if self.calm_steps >= CALM_STEPS {
+                            self.implicit_votes = 0;
+                        }
+                    }
+                    if self.implicit_votes >= IMPLICIT_VOTES {
+                        (self.explicit, self.implicit_votes, self.jac_age) = (false, 0, 0);
+                    }
+                }
                 let turned = turned_kinks(sys, &xn, sides);
                 if g_end > 0.0 || turned != 0 {
                     let events = g_end > 0.0;
@@ -633,6 +754,29 @@ impl<const N: usize> Rosenbrock<N> {
         }
         *t = t_end;
         Ok(())
+    }
+
+    /// A step of the method in use (a location's trial), its own seventh stage included for
+    /// the explicit method: the new state in `xn` and the error norm, or None (singular W).
+    fn trial<S: HybridSystem<N>>(
+        &mut self,
+        sys: &S,
+        x: &[f64; N],
+        lin: &Linearization<'_, N>,
+        h: f64,
+        idx: &[usize],
+        xn: &mut [f64; N],
+    ) -> Option<f64> {
+        if !self.explicit {
+            return self.step(sys, x, lin, h, idx, xn);
+        }
+        let st = &mut self.dp;
+        let mut k7 = [0.0; N];
+        self.stats.rhs_evals += dopri::stages(sys, lin.t, x, lin.f0, h, idx, st, xn) + 1;
+        sys.rhs(lin.t + h, xn, &mut k7);
+        let (err, _) =
+            dopri::error_and_stiffness(x, xn, lin.f0, st, &k7, h, idx, lin.scale, self.rtol);
+        Some(err)
     }
 
     /// Finds the first zero crossing of the kink functions `(sides, turned)` (their sides at
@@ -678,7 +822,7 @@ impl<const N: usize> Rosenbrock<N> {
         };
         let at = |tau: f64, me: &mut Self| -> Option<([f64; N], (f64, f64), f64)> {
             let mut xn = [0.0; N];
-            let err = me.step(sys, x, lin, tau, idx, &mut xn)?;
+            let err = me.trial(sys, x, lin, tau, idx, &mut xn)?;
             Some((xn, crossing(tau, &xn), err))
         };
         let (mut lo, mut g_lo) = (0.0, crossing(0.0, x).1.min(0.0));
@@ -714,6 +858,29 @@ impl<const N: usize> Rosenbrock<N> {
         }
         (hi, x_hi, tries, event_hi > 0.0, err_hi)
     }
+}
+
+/// The spectral radius of the leading n×n block of `a`, estimated by 24 power iterations:
+/// ‖Aᵏv‖^(1/k) tends to ρ(A) for almost every start v, a dominant complex pair included.
+fn spectral_radius<const N: usize>(a: &[[f64; N]; N], n: usize) -> f64 {
+    const ITERATIONS: usize = 24;
+    let mut v = [1.0; N];
+    let mut log_growth = 0.0;
+    for _ in 0..ITERATIONS {
+        let mut w = [0.0; N];
+        for (wi, row) in w[..n].iter_mut().zip(a) {
+            *wi = row[..n].iter().zip(&v[..n]).map(|(r, x)| r * x).sum();
+        }
+        let norm = w[..n].iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        if !(norm > 0.0 && norm.is_finite()) {
+            return if norm == 0.0 { 0.0 } else { f64::INFINITY };
+        }
+        log_growth += norm.ln();
+        for (vi, wi) in v[..n].iter_mut().zip(&w[..n]) {
+            *vi = wi / norm;
+        }
+    }
+    (log_growth / ITERATIONS as f64).exp()
 }
 
 /// The step-size ratio that would bring the error norm `err` of an order-2 estimate to 0.9³
@@ -892,6 +1059,88 @@ mod tests {
                 "rtol {rtol}: {st_k:?} {st_u:?}"
             );
         }
+    }
+
+    /// x' = −k(t) (x − cos t) − sin t, solution x = cos t: stiff (k = 1e5) only for
+    /// 1 ≤ t < 2, mild (k = 1) before and after.
+    struct StiffInTheMiddle;
+    impl HybridSystem<1> for StiffInTheMiddle {
+        fn rhs(&self, t: f64, x: &[f64; 1], dx: &mut [f64; 1]) {
+            let k = if (1.0..2.0).contains(&t) { 1e5 } else { 1.0 };
+            dx[0] = -k * (x[0] - t.cos()) - t.sin();
+        }
+        fn time_dependent(&self) -> bool {
+            true
+        }
+        fn events(&self, _t: f64, _x: &[f64; 1], _g: &mut dyn FnMut(f64)) {}
+        type Switch = String;
+        fn settle(&mut self, _t: f64, _x: &mut [f64; 1]) -> Option<String> {
+            None
+        }
+        fn admissible(&self, _x: &[f64; 1]) -> bool {
+            true
+        }
+        fn scale(&self) -> [f64; 1] {
+            [1.0]
+        }
+    }
+
+    #[test]
+    fn switching_takes_the_explicit_method_where_the_problem_is_not_stiff() {
+        // The hinged spring is not stiff: all but the first steps are explicit, the error
+        // is proportional to the tolerance, and fewer steps than ROS34PW2 take.
+        let period = hinged_spring_exact(0.0).1;
+        let t_end = std::f64::consts::PI / 6.0 + 3.0 * period - 0.1;
+        let exact = hinged_spring_exact(t_end).0;
+        for rtol in [1e-5, 1e-7, 1e-9] {
+            let run = |s: &mut Rosenbrock<2>| {
+                s.h_max = 1.0;
+                let (mut t, mut x) = (0.0, [0.0, 1.0]);
+                let mut sys = HingedSpring { declared: true };
+                s.integrate(&mut sys, &mut t, &mut x, t_end, &mut None)
+                    .unwrap();
+                (x[0] - exact[0]).abs().max((x[1] - exact[1]).abs())
+            };
+            let mut sw = Rosenbrock::new(rtol).switching();
+            let err = run(&mut sw);
+            let mut ros = Rosenbrock::new(rtol);
+            run(&mut ros);
+            let st = sw.stats;
+            assert!(st.explicit_steps + 2 >= st.steps && st.kinks == 6, "{st:?}");
+            assert!(st.steps < ros.stats.steps, "{st:?} {:?}", ros.stats);
+            assert!(err < 100.0 * rtol, "rtol {rtol}: {err:e}");
+        }
+    }
+
+    #[test]
+    fn switching_turns_implicit_where_the_problem_is_stiff_and_back() {
+        let mut s = Rosenbrock::new(1e-6).switching();
+        s.h_max = 1.0;
+        let (mut t, mut x) = (0.0, [1.0]);
+        let mut counts = Vec::new();
+        for t_end in [1.0, 2.0, 4.0] {
+            let before = s.stats;
+            s.integrate(&mut StiffInTheMiddle, &mut t, &mut x, t_end, &mut None)
+                .unwrap();
+            assert!((x[0] - t_end.cos()).abs() < 1e-5, "t {t_end}: {x:?}");
+            counts.push((
+                s.stats.steps - before.steps,
+                s.stats.explicit_steps - before.explicit_steps,
+            ));
+        }
+        let [(n0, e0), (n1, e1), (n2, e2)] = counts[..] else {
+            unreachable!()
+        };
+        // Mild: explicit. Stiff: implicit within the first few steps (λh = 1e5·h would hold
+        // the explicit method to h < 3e-5 s, 3·10⁴ steps). Mild again: explicit from the
+        // first fresh Jacobian on, within MAX_JACOBIAN_AGE steps. Measured: 30 of 30, 19 of
+        // 46, 13 of 27 steps explicit.
+        assert!(e0 + 2 >= n0, "{counts:?}");
+        assert!(n1 < 2_000 && e1 < 60, "{counts:?}");
+        assert!(
+            e2 > 0 && e2 + MAX_JACOBIAN_AGE as u64 + 1 >= n2,
+            "{counts:?}"
+        );
     }
 
     #[test]

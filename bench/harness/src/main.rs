@@ -702,8 +702,8 @@ fn main() {
             let s: servo_cylinder::solver::Stats = stats;
             writeln!(
                 out,
-                "{{\"via\":\"rlib\",\"rtol\":{:e},\"comm_steps\":{},\"wall_s\":{},\"median_s\":{:.9e},\"steps\":{},\"rejected\":{},\"rhs_evals\":{},\"jacobians\":{},\"events\":{},\"kinks\":{},\"y_end\":{:.17e}}}",
-                a.cfg.rtol, a.cfg.steps(), json_list(&walls), median(&mut walls), s.steps, s.rejected, s.rhs_evals, s.jacobians, s.events, s.kinks,
+                "{{\"via\":\"rlib\",\"rtol\":{:e},\"comm_steps\":{},\"wall_s\":{},\"median_s\":{:.9e},\"steps\":{},\"rejected\":{},\"rhs_evals\":{},\"jacobians\":{},\"events\":{},\"kinks\":{},\"explicit_steps\":{},\"y_end\":{:.17e}}}",
+                a.cfg.rtol, a.cfg.steps(), json_list(&walls), median(&mut walls), s.steps, s.rejected, s.rhs_evals, s.jacobians, s.events, s.kinks, s.explicit_steps,
                 traj.last().copied().unwrap_or(f64::NAN)
             )
             .unwrap();
