@@ -252,7 +252,8 @@ def main() -> None:
             r = fmu_rlib(S, rt, "sweep")
             sweep[k].append({"rtol": rt, "err": max_err(r["y"], ref[k]), "steps": r["steps"], "wall": r["median_s"],
                              "rejected": r["rejected"], "rhs": r["rhs_evals"], "jac": r["jacobians"],
-                             "events": r["events"], "kinks": r["kinks"], "y": r["y"],
+                             "events": r["events"], "kinks": r["kinks"], "explicit": r["explicit_steps"],
+                             "y": r["y"],
                              "steps_per_comm": r["steps_per_comm"]})
     matched = {}
     for k in scen:
@@ -469,7 +470,8 @@ PROFILE_GROUPS = [
     ("chamber pressure p(s): `Fluid::root`, `Fluid::pressure_at_root` and their libm calls",
      r"^src/components/chamber\.rs", r"(chamber|Fluid::)"),
     ("Newton matrix: `Lu::factor`, `Lu::solve`, `Lu::invert`", r"^src/solver/linalg\.rs", None),
-    ("Rosenbrock stages, error norm, step control, event location", r"^src/solver/", r"(rosenbrock|do_step|integrate)"),
+    ("integrators: ROS34PW2 and Dormand–Prince stages, error norms, step control, event and kink location",
+     r"^src/solver/", r"(rosenbrock|dopri|do_step|integrate)"),
     ("valve edges: `SpoolValve::flows/edge`, `OrificeLaw::flow` incl. tanh", r"^src/components/(orifice|spool_valve)\.rs",
      r"(→ tanh|SpoolValve|Orifice)"),
     ("rest of the model: `Dynamics::point/rhs/events`, friction, inputs, outputs", r"^src/(model/|components/)", r"(Dynamics|model::)"),
@@ -635,12 +637,12 @@ def report(a, R, ref, refinfo, sweep, matched, cabi, fm, rk4, sp, growth, thr, t
           f"internal steps are shown.\n")
         # sweep table
         w(f"<details><summary>{k}: the FMU's tolerance sweep (rlib: solver statistics)</summary>\n")
-        w("| rtol | internal steps | rejected | rhs evals | Jacobians | mode switches | cavitation knees | "
-          "max position error |")
-        w("|---|---|---|---|---|---|---|---|")
+        w("| rtol | internal steps | of them explicit | rejected | rhs evals | Jacobians | mode switches | "
+          "cavitation knees | max position error |")
+        w("|---|---|---|---|---|---|---|---|---|")
         for s in sweep[k]:
-            w(f"| {s['rtol']:g} | {fmt_n(s['steps'])} | {fmt_n(s['rejected'])} | {fmt_n(s['rhs'])} | "
-              f"{fmt_n(s['jac'])} | {s['events']} | {s['kinks']} | {fmt_e(s['err'])} |")
+            w(f"| {s['rtol']:g} | {fmt_n(s['steps'])} | {fmt_n(s['explicit'])} | {fmt_n(s['rejected'])} | "
+              f"{fmt_n(s['rhs'])} | {fmt_n(s['jac'])} | {s['events']} | {s['kinks']} | {fmt_e(s['err'])} |")
         w("")
         if k in rk4:
             w("RK4 sweep (h, error, wall): " + "; ".join(

@@ -1,6 +1,7 @@
 //! Generic numerics between the FMI layer and the model: an L-stable Rosenbrock-W integrator
-//! with error control and located mode switches, for any [`HybridSystem`]. Knows neither FMI
-//! nor hydraulics.
+//! that hands over to an explicit Dormand–Prince method where the problem is not stiff, with
+//! error control, located mode switches and kinks, for any [`HybridSystem`]. Knows neither
+//! FMI nor hydraulics.
 
 mod dopri;
 mod linalg;

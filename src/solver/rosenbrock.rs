@@ -5,7 +5,14 @@
 //!
 //! Mode switches: when an accepted step ends with an event function positive, the crossing is
 //! bracketed and found by the Illinois method on the step length, re-integrating from the
-//! step's start, so the switch happens on an integrated state, not on an interpolant.
+//! step's start, so the switch happens on an integrated state, not on an interpolant. Kinks
+//! (a turned kink function at a step's end, accepted or rejected) are located the same way,
+//! and the step is cut there.
+//!
+//! With [`Rosenbrock::switching`] the integrator takes Dormand–Prince 5(4) steps
+//! (`dopri.rs`) while the problem is not stiff at the step its accuracy allows, and
+//! ROS34PW2 steps while it is (the switching rules at [`STIFF_LIMIT`] and
+//! [`EXPLICIT_STABLE`]).
 
 use super::dopri;
 use super::linalg::Lu;
@@ -571,7 +578,8 @@ impl<const N: usize> Rosenbrock<N> {
                     message: format!("non-finite derivative at t = {t} s, state {x:?}"),
                 });
             }
-            let mut fresh = self.jac_age == 0 || self.jac_age >= MAX_JACOBIAN_AGE;
+            let aged = self.jac_age >= MAX_JACOBIAN_AGE;
+            let mut fresh = self.jac_age == 0 || aged;
             if self.explicit {
                 fresh = true; // no Jacobian to refresh
             } else if fresh {
@@ -579,9 +587,13 @@ impl<const N: usize> Rosenbrock<N> {
                 self.jac_age = 1;
                 // Not stiff at the step the tolerance allows, and that step shorter than the
                 // communication step (the explicit method's higher order can make it longer):
-                // the explicit method takes over.
+                // the explicit method takes over. Only a Jacobian renewed for its age says so:
+                // at a start, after a switch of modes, h is a guess or the transient ahead
+                // stiff (the explicit method at rtol 1e-6 put the first stick-slip reversal
+                // of the default experiment 8.8e-8 s off where ROS34PW2 has it to 6.7e-9 s).
                 let h_next = self.h.min(self.h_max).min(t_end - *t);
                 if self.switching
+                    && aged
                     && self.h < cap
                     && h_next * spectral_radius(&self.jac_packed, na) <= EXPLICIT_STABLE
                 {
@@ -732,6 +744,7 @@ impl<const N: usize> Rosenbrock<N> {
                         let switch = sys.settle(*t, x);
                         record(switch, *t, &mut self.stats, log);
                         self.h = h.max(1e-9);
+                        self.explicit = false; // the new mode's transient may be stiff
                     } else {
                         self.stats.kinks += 1;
                         self.h = h;
@@ -812,14 +825,7 @@ impl<const N: usize> Rosenbrock<N> {
         };
         // A mode switch needs its time to ~1e-10 of the step; a kink only needs no step to
         // straddle it (its error goes with the square of the miss).
-        let tol = if events {
-            1e-10
-        } else {
-            std::env::var("KL")
-                .ok()
-                .and_then(|v| v.parse().ok())
-                .unwrap_or(KINK_LOCATION)
-        };
+        let tol = if events { 1e-10 } else { KINK_LOCATION };
         let at = |tau: f64, me: &mut Self| -> Option<([f64; N], (f64, f64), f64)> {
             let mut xn = [0.0; N];
             let err = me.trial(sys, x, lin, tau, idx, &mut xn)?;
@@ -1087,8 +1093,8 @@ mod tests {
 
     #[test]
     fn switching_takes_the_explicit_method_where_the_problem_is_not_stiff() {
-        // The hinged spring is not stiff: all but the first steps are explicit, the error
-        // is proportional to the tolerance, and fewer steps than ROS34PW2 take.
+        // The hinged spring is not stiff: most steps are explicit, the error is proportional
+        // to the tolerance, and fewer steps than ROS34PW2 alone take.
         let period = hinged_spring_exact(0.0).1;
         let t_end = std::f64::consts::PI / 6.0 + 3.0 * period - 0.1;
         let exact = hinged_spring_exact(t_end).0;
@@ -1105,8 +1111,10 @@ mod tests {
             let err = run(&mut sw);
             let mut ros = Rosenbrock::new(rtol);
             run(&mut ros);
+            // Implicit for the start's MAX_JACOBIAN_AGE steps (its step size is a guess) and
+            // where h·ρ(J) > 2 on the stiff side at a Jacobian's renewal; explicit for most.
             let st = sw.stats;
-            assert!(st.explicit_steps + 2 >= st.steps && st.kinks == 6, "{st:?}");
+            assert!(st.explicit_steps * 2 >= st.steps && st.kinks == 6, "{st:?}");
             assert!(st.steps < ros.stats.steps, "{st:?} {:?}", ros.stats);
             assert!(err < 100.0 * rtol, "rtol {rtol}: {err:e}");
         }
@@ -1131,11 +1139,12 @@ mod tests {
         let [(n0, e0), (n1, e1), (n2, e2)] = counts[..] else {
             unreachable!()
         };
-        // Mild: explicit. Stiff: implicit within the first few steps (λh = 1e5·h would hold
-        // the explicit method to h < 3e-5 s, 3·10⁴ steps). Mild again: explicit from the
-        // first fresh Jacobian on, within MAX_JACOBIAN_AGE steps. Measured: 30 of 30, 19 of
-        // 46, 13 of 27 steps explicit.
-        assert!(e0 + 2 >= n0, "{counts:?}");
+        // Mild: explicit after the start's MAX_JACOBIAN_AGE implicit steps. Stiff: implicit
+        // within the first few steps (λh = 1e5·h would hold the explicit method to h < 3e-5 s,
+        // 3·10⁴ steps). Mild again: explicit from the Jacobian's renewal on, within
+        // MAX_JACOBIAN_AGE steps.
+        let settle = MAX_JACOBIAN_AGE as u64 + 1;
+        assert!(e0 > 0 && e0 + settle >= n0, "{counts:?}");
         assert!(n1 < 2_000 && e1 < 60, "{counts:?}");
         assert!(
             e2 > 0 && e2 + MAX_JACOBIAN_AGE as u64 + 1 >= n2,

@@ -290,8 +290,8 @@ fn run_and_write(s: &Scenario, dir: &Path, plot: bool, progress: bool) -> Result
     );
     let st = r.stats;
     say!(
-        "solver: {} internal steps ({} rejected), {} mode switches, {} cavitation knees, {} right-hand sides, {} Jacobians",
-        st.steps, st.rejected, st.events, st.kinks, st.rhs_evals, st.jacobians
+        "solver: {} internal steps ({} rejected, {} explicit), {} mode switches, {} cavitation knees, {} right-hand sides, {} Jacobians",
+        st.steps, st.rejected, st.explicit_steps, st.events, st.kinks, st.rhs_evals, st.jacobians
     );
     if let Some(last) = r.rows.last() {
         let first_out = r.columns.len()
