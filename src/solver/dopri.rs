@@ -106,9 +106,9 @@ pub fn stages<S: HybridSystem<N>, const N: usize>(
 }
 
 /// The scaled error norm of a step (weights rtol·(scale + max(|x|, |xn|)), as the
-/// Rosenbrock's) and the DOPRI5 stiffness estimate h·‖k₇ − k₆‖/‖xn − x₆‖ (≈ h·|λ| of the
-/// dominant eigenvalue; the explicit method is stable up to about 3.3), from the stages and
-/// the seventh stage k7 = f(t + h, xn).
+/// Rosenbrock's) and the DOPRI5 stiffness estimate h·‖k₇ − k₆‖/‖xn − x₆‖ in the same weights
+/// (≈ h·|λ| of the dominant eigenvalue; the explicit method is stable up to about 3.3), from
+/// the stages and the seventh stage k7 = f(t + h, xn).
 #[allow(clippy::too_many_arguments)]
 pub fn error_and_stiffness<const N: usize>(
     x: &[f64; N],
@@ -127,13 +127,14 @@ pub fn error_and_stiffness<const N: usize>(
         for (w, k) in E[2..].iter().zip(&st.k[1..]) {
             e += w * k[i];
         }
-        let sc = rtol * (scale[i] + x[i].abs().max(xn[i].abs()));
-        err += (h * e / sc).powi(2);
-        let w = scale[i] + x[i].abs();
-        num += ((k7[i] - st.k[4][i]) / w).powi(2);
-        den += ((xn[i] - st.x6[i]) / w).powi(2);
+        // One weight for the error and the stiffness ratio (which any weight leaves a ratio
+        // of norms): one division per state.
+        let inv_w = (scale[i] + x[i].abs().max(xn[i].abs())).recip();
+        err += (h * e * inv_w).powi(2);
+        num += ((k7[i] - st.k[4][i]) * inv_w).powi(2);
+        den += ((xn[i] - st.x6[i]) * inv_w).powi(2);
     }
-    let err = (err / idx.len().max(1) as f64).sqrt();
+    let err = (err / idx.len().max(1) as f64).sqrt() / rtol;
     let stiffness = if den > 0.0 {
         h * (num / den).sqrt()
     } else {

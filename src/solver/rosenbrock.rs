@@ -727,10 +727,10 @@ impl<const N: usize> Rosenbrock<N> {
                             self.implicit_votes = 0;
                         }
                     }
-                    if self.implicit_votes >= IMPLICIT_VOTES {
-                        (self.explicit, self.implicit_votes, self.jac_age) = (false, 0, 0);
-                    }
                 }
+                // Applied once the step is done: a location below takes its trial steps with
+                // the method (and linearisation) the step was taken with.
+                let to_implicit = self.explicit && self.implicit_votes >= IMPLICIT_VOTES;
                 let turned = turned_kinks(sys, &xn, sides);
                 if g_end > 0.0 || turned != 0 {
                     let events = g_end > 0.0;
@@ -758,6 +758,9 @@ impl<const N: usize> Rosenbrock<N> {
                     *x = xn;
                     self.h = h * grow;
                     f_here = true;
+                }
+                if to_implicit {
+                    (self.explicit, self.implicit_votes, self.jac_age) = (false, 0, 0);
                 }
                 break;
             }
