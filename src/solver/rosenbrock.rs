@@ -927,6 +927,23 @@ fn over_budget(budget: u64, span: f64) -> IntegrationFailure {
 mod tests {
     use super::*;
 
+    /// The trait's methods for a test system without modes or limits, unit scales.
+    macro_rules! without_modes {
+        ($n:literal) => {
+            fn events(&self, _t: f64, _x: &[f64; $n], _g: &mut dyn FnMut(f64)) {}
+            type Switch = String;
+            fn settle(&mut self, _t: f64, _x: &mut [f64; $n]) -> Option<String> {
+                None
+            }
+            fn admissible(&self, _x: &[f64; $n]) -> bool {
+                true
+            }
+            fn scale(&self) -> [f64; $n] {
+                [1.0; $n]
+            }
+        };
+    }
+
     #[test]
     fn the_inverse_cube_root_is_cbrts_to_a_few_ulp() {
         let mut worst: f64 = 0.0;
@@ -946,17 +963,7 @@ mod tests {
             dx[0] = -1e4 * (x[0] - x[1]);
             dx[1] = -x[1];
         }
-        fn events(&self, _t: f64, _x: &[f64; 2], _g: &mut dyn FnMut(f64)) {}
-        type Switch = String;
-        fn settle(&mut self, _t: f64, _x: &mut [f64; 2]) -> Option<String> {
-            None
-        }
-        fn admissible(&self, _x: &[f64; 2]) -> bool {
-            true
-        }
-        fn scale(&self) -> [f64; 2] {
-            [1.0, 1.0]
-        }
+        without_modes!(2);
     }
 
     #[test]
@@ -989,17 +996,7 @@ mod tests {
                 g(x[0] - 0.5);
             }
         }
-        fn events(&self, _t: f64, _x: &[f64; 2], _g: &mut dyn FnMut(f64)) {}
-        type Switch = String;
-        fn settle(&mut self, _t: f64, _x: &mut [f64; 2]) -> Option<String> {
-            None
-        }
-        fn admissible(&self, _x: &[f64; 2]) -> bool {
-            true
-        }
-        fn scale(&self) -> [f64; 2] {
-            [1.0, 1.0]
-        }
+        without_modes!(2);
     }
 
     /// The hinged spring's exact state at t from x = 0, v = 1, and its period: x = sin θ on
@@ -1081,17 +1078,7 @@ mod tests {
         fn time_dependent(&self) -> bool {
             true
         }
-        fn events(&self, _t: f64, _x: &[f64; 1], _g: &mut dyn FnMut(f64)) {}
-        type Switch = String;
-        fn settle(&mut self, _t: f64, _x: &mut [f64; 1]) -> Option<String> {
-            None
-        }
-        fn admissible(&self, _x: &[f64; 1]) -> bool {
-            true
-        }
-        fn scale(&self) -> [f64; 1] {
-            [1.0]
-        }
+        without_modes!(1);
     }
 
     #[test]
@@ -1193,17 +1180,7 @@ mod tests {
         fn rhs(&self, _t: f64, x: &[f64; 2], dx: &mut [f64; 2]) {
             *dx = [-x[0], 0.0];
         }
-        fn events(&self, _t: f64, _x: &[f64; 2], _g: &mut dyn FnMut(f64)) {}
-        type Switch = String;
-        fn settle(&mut self, _t: f64, _x: &mut [f64; 2]) -> Option<String> {
-            None
-        }
-        fn admissible(&self, _x: &[f64; 2]) -> bool {
-            true
-        }
-        fn scale(&self) -> [f64; 2] {
-            [1.0, 1.0]
-        }
+        without_modes!(2);
         fn active(&self) -> [bool; 2] {
             [true, false]
         }
