@@ -595,7 +595,6 @@ impl<const N: usize> Rosenbrock<N> {
                 if self.switching
                     && aged
                     && self.h < cap
-                    && h_next * trace_bound(&self.jac_packed, na) <= EXPLICIT_STABLE
                     && h_next * spectral_radius(&self.jac_packed, na) <= EXPLICIT_STABLE
                 {
                     (self.explicit, self.implicit_votes, self.calm_steps) = (true, 0, 0);
@@ -870,13 +869,6 @@ impl<const N: usize> Rosenbrock<N> {
     }
 }
 
-/// |tr A|/n of the leading n×n block of `a`: a lower bound of its spectral radius (the trace
-/// is the sum of the eigenvalues), which rules a stiff Jacobian out before the power
-/// iterations (the EHSV's pressures: 471 renewals in 1 s of its run).
-fn trace_bound<const N: usize>(a: &[[f64; N]; N], n: usize) -> f64 {
-    (0..n).map(|i| a[i][i]).sum::<f64>().abs() / n.max(1) as f64
-}
-
 /// The spectral radius of the leading n×n block of `a`, estimated by 24 power iterations:
 /// ‖Aᵏv‖^(1/k) tends to ρ(A) for almost every start v, a dominant complex pair included.
 fn spectral_radius<const N: usize>(a: &[[f64; N]; N], n: usize) -> f64 {
@@ -953,7 +945,7 @@ mod tests {
     }
 
     #[test]
-    fn the_spectral_radius_is_estimated_and_the_trace_bounds_it() {
+    fn the_spectral_radius_is_estimated_by_power_iterations() {
         // Eigenvalues −1 ± 40i (a lightly damped oscillation, |λ| ≈ 40), −3 and −1e-3;
         // non-normal: the oscillation in scaled coordinates, one state driven by another.
         let mut a = [[0.0; 4]; 4];
@@ -962,11 +954,6 @@ mod tests {
         let rho = spectral_radius(&a, 4);
         let exact = 1f64.hypot(40.0);
         assert!((rho / exact - 1.0).abs() < 0.15, "{rho} vs {exact}");
-        let bound = trace_bound(&a, 4);
-        assert!(
-            bound <= exact && (bound - 5.001 / 4.0).abs() < 1e-12,
-            "{bound}"
-        );
         assert_eq!(
             spectral_radius(&[[0.0, 1.0], [0.0, 0.0]], 2),
             0.0,
