@@ -63,8 +63,9 @@ impl Fluid {
         self.volume_excess(p_pa).ln_1p()
     }
 
-    /// The knee of p(s): the log volume s_k \[1\] at p_k = sqrt(ε p0 β), where the air's
-    /// compliance ε p0/p² equals the liquid's 1/β, and the knee's width p_k/β in s \[1\].
+    /// The knee of p(s): the log volume s_k \[1\] at p_k = sqrt(ε p0 β) \[Pa\], where the air's
+    /// compliance ε p0/p² equals the liquid's 1/β (both [1/Pa], from the ϑ(p) of this module's
+    /// head: no seed gives the knee), and the knee's width p_k/β in s \[1\].
     /// Within a few widths of s_k the effective bulk modulus goes from ~p to β: on the time
     /// scale of a step (a chamber's s moves by ~1 per second) p(s) turns there like a hinge,
     /// at cavitation onset and collapse. None without air, where p(s) has no knee.

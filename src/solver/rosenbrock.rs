@@ -258,7 +258,8 @@ pub const CALM_STEPS: u32 = 6;
 /// same one step per millisecond, at rtol 1e-6 they are 1e-3 to 0.1 and ROS34PW2 needs 2.7.
 pub const OVERACCURATE: f64 = 1e-3;
 
-/// h·ρ(J) at or below which a fresh Jacobian hands the integration to the explicit method:
+/// h·ρ(J) at or below which a Jacobian renewed for its age hands the integration to the
+/// explicit method:
 /// well inside its stability region, so that the step can grow before it is stiff.
 pub const EXPLICIT_STABLE: f64 = 2.0;
 
@@ -581,7 +582,7 @@ impl<const N: usize> Rosenbrock<N> {
             let aged = self.jac_age >= MAX_JACOBIAN_AGE;
             let mut fresh = self.jac_age == 0 || aged;
             if self.explicit {
-                fresh = true; // no Jacobian to refresh
+                // No Jacobian: the explicit steps neither form nor retry with one.
             } else if fresh {
                 self.jacobian(sys, *t, x, &f0, &scale, idx);
                 self.jac_age = 1;
@@ -639,9 +640,7 @@ impl<const N: usize> Rosenbrock<N> {
                     let n = dopri::stages(sys, *t, x, lin.f0, h, idx, dp, &mut xn);
                     let g = sys.rhs_and_max_event(*t + h, &xn, &mut f_end);
                     self.stats.rhs_evals += n + 1;
-                    let (err, stiff) = dopri::error_and_stiffness(
-                        x, &xn, lin.f0, dp, &f_end, h, idx, &scale, self.rtol,
-                    );
+                    let (err, stiff) = self.explicit_error(x, &xn, &f_end, &lin, h, idx);
                     (Some(err), Some(g), stiff)
                 } else {
                     (self.step(sys, x, &lin, h, idx, &mut xn), None, 0.0)
@@ -656,7 +655,7 @@ impl<const N: usize> Rosenbrock<N> {
                 if steps > budget {
                     return Err(over_budget(budget, span));
                 }
-                if !fresh && ok.is_none_or(|e| e > FRESH_JACOBIAN_ERROR) {
+                if !self.explicit && !fresh && ok.is_none_or(|e| e > FRESH_JACOBIAN_ERROR) {
                     // Retry the same step with a fresh Jacobian before shrinking it.
                     self.stats.rejected += 1;
                     self.jacobian(sys, *t, x, lin.f0, &scale, idx);
@@ -786,13 +785,24 @@ impl<const N: usize> Rosenbrock<N> {
         if !self.explicit {
             return self.step(sys, x, lin, h, idx, xn);
         }
-        let st = &mut self.dp;
         let mut k7 = [0.0; N];
-        self.stats.rhs_evals += dopri::stages(sys, lin.t, x, lin.f0, h, idx, st, xn) + 1;
+        self.stats.rhs_evals += dopri::stages(sys, lin.t, x, lin.f0, h, idx, &mut self.dp, xn) + 1;
         sys.rhs(lin.t + h, xn, &mut k7);
-        let (err, _) =
-            dopri::error_and_stiffness(x, xn, lin.f0, st, &k7, h, idx, lin.scale, self.rtol);
-        Some(err)
+        Some(self.explicit_error(x, xn, &k7, lin, h, idx).0)
+    }
+
+    /// The error norm and stiffness estimate of the explicit step from x to xn whose stages
+    /// are in `self.dp`, given its seventh stage k7 = f(t + h, xn).
+    fn explicit_error(
+        &self,
+        x: &[f64; N],
+        xn: &[f64; N],
+        k7: &[f64; N],
+        lin: &Linearization<'_, N>,
+        h: f64,
+        idx: &[usize],
+    ) -> (f64, f64) {
+        dopri::error_and_stiffness(x, xn, lin.f0, &self.dp, k7, h, idx, lin.scale, self.rtol)
     }
 
     /// Finds the first zero crossing of the kink functions `(sides, turned)` (their sides at
