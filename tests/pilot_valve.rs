@@ -8,19 +8,19 @@ use servo_cylinder::components::valves::pilot_operated::{
 };
 use servo_cylinder::solver::{HybridSystem, Rosenbrock};
 
-/// The drive and solenoid as a system of their own (the pilot held at x_p).
-struct Drive(PwmSolenoid);
+/// The drive and solenoid as a system of their own, the armature held at x_p \[m\] (field 1).
+struct Drive(PwmSolenoid, f64);
 
 impl HybridSystem<2> for Drive {
     fn rhs(&self, _: f64, x: &[f64; 2], dx: &mut [f64; 2]) {
-        self.0.rhs(x, dx);
+        self.0.rhs(x, self.1, dx);
     }
     fn events(&self, t: f64, x: &[f64; 2], g: &mut dyn FnMut(f64)) {
-        self.0.events(t, x, g);
+        self.0.events(t, x, self.1, g);
     }
     type Switch = &'static str;
     fn settle(&mut self, t: f64, x: &mut [f64; 2]) -> Option<&'static str> {
-        self.0.settle(t, x).then_some(match self.0.phase {
+        self.0.settle(t, x, self.1).then_some(match self.0.phase {
             DrivePhase::On => "on",
             DrivePhase::Off => "off",
             DrivePhase::Blocked => "blocked",
@@ -58,7 +58,7 @@ fn drive(
         solver
             .integrate(sys, t, x, next.min(t_end), &mut Some(&mut log))
             .expect("integration");
-        samples.push((*t, sys.0.current(x)));
+        samples.push((*t, sys.0.current(x, sys.1)));
     }
     samples
 }
@@ -79,7 +79,7 @@ fn c34_output_duty_drifts_by_the_shut_off_delay() {
     assert!((pwm.averaged_duty_out(0.052 - 1e-12) - pwm.duty_out(0.052)).abs() < 1e-11);
     assert_eq!(pwm.averaged_duty_out(0.55), pwm.duty_out(0.55));
     // Through the integrator: the high time of each period is D_out·T to 1e-6 of T.
-    let mut sys = Drive(PwmSolenoid::new(pwm, SolenoidFit::default(), 0.55));
+    let mut sys = Drive(PwmSolenoid::new(pwm, SolenoidFit::default(), 0.55), 0.0);
     let mut solver = Rosenbrock::new(1e-8);
     solver.h_max = 1e-4;
     let (mut t, mut x) = (0.0, [0.0, 0.0]);
@@ -118,7 +118,7 @@ fn c35_reverse_voltage_drive_current_never_negative_and_falls_fast() {
     assert_eq!(pwm.voltage(false, 2.0), -24.0 - 2.0 * 1.0);
     assert_eq!(pwm.voltage(false, 0.0), 0.0);
     let d_c = 0.66;
-    let mut sys = Drive(PwmSolenoid::new(pwm, SolenoidFit::default(), d_c));
+    let mut sys = Drive(PwmSolenoid::new(pwm, SolenoidFit::default(), d_c), 0.0);
     let mut solver = Rosenbrock::new(1e-8);
     solver.h_max = 1e-4;
     let (mut t, mut x) = (0.0, [0.0, 0.0]);
@@ -146,22 +146,35 @@ fn c35_reverse_voltage_drive_current_never_negative_and_falls_fast() {
 #[test]
 fn c36_full_duty_settles_on_the_resistive_current() {
     let pwm = Pwm::default();
-    let coil = SolenoidFit::default();
-    let mut sys = Drive(PwmSolenoid::new(pwm, coil, 1.0));
-    let mut solver = Rosenbrock::new(1e-10);
-    solver.h_max = 1e-3;
-    let (mut t, mut x) = (0.0, [0.0, 0.0]);
-    solver
-        .integrate(&mut sys, &mut t, &mut x, 0.5, &mut None)
-        .unwrap();
-    // DC: u_L = 0, i_d = 0, i = i_L = u_s/R with u_s = U_s − i R_on.
-    let i = sys.0.current(&x);
-    let u_s = sys.0.voltage(&x);
-    assert!(rel(i, 24.0 / (10.0 + 0.5)) < 1e-6 && rel(i, u_s / coil.r) < 1e-6);
-    assert!(x[1].abs() < 1e-6 * i);
-    // λ is the root of f3 λ³ + f1 λ = i.
-    assert!(rel(x[0], coil.flux(i, 0.0)) < 1e-6);
-    assert!(rel(coil.i_l(coil.flux(i, 0.0), 0.0), i) < 1e-12);
+    // The default fit, and one whose coefficients move with the armature held at 1.5 mm: the
+    // DC current is resistive either way, its flux linkage the fit's at that position.
+    let gap = SolenoidFit {
+        f1: [5.5, 800.0],
+        f3: [5.0, 500.0, 2e5, 0.0],
+        k_s: [0.01, 2.0, 0.0, 0.0, 0.0],
+        t_s: [1e-3, 0.1, 0.0, 0.0, 0.0],
+        ..SolenoidFit::default()
+    };
+    for (coil, x_p) in [(SolenoidFit::default(), 0.0), (gap, 1.5e-3)] {
+        let mut sys = Drive(PwmSolenoid::new(pwm, coil, 1.0), x_p);
+        let mut solver = Rosenbrock::new(1e-10);
+        solver.h_max = 1e-3;
+        let (mut t, mut x) = (0.0, [0.0, 0.0]);
+        solver
+            .integrate(&mut sys, &mut t, &mut x, 0.5, &mut None)
+            .unwrap();
+        // DC: u_L = 0, i_d = 0, i = i_L = u_s/R with u_s = U_s − i R_on.
+        let i = sys.0.current(&x, x_p);
+        let u_s = sys.0.voltage(&x, x_p);
+        assert!(rel(i, 24.0 / (10.0 + 0.5)) < 1e-6 && rel(i, u_s / coil.r) < 1e-6);
+        assert!(x[1].abs() < 1e-6 * i);
+        // λ is the root of f3 λ³ + f1 λ = i at the armature's position.
+        assert!(rel(x[0], coil.flux(i, x_p)) < 1e-6, "x_p = {x_p}");
+        assert!(rel(coil.i_l(coil.flux(i, x_p), x_p), i) < 1e-12);
+    }
+    // The gap terms matter at 1.5 mm: the flux differs from the fit's at x_p = 0 by > 10 %.
+    let i = 24.0 / 10.5;
+    assert!(rel(gap.flux(i, 1.5e-3), gap.flux(i, 0.0)) > 0.1);
 }
 
 #[test]

@@ -183,8 +183,6 @@ pub struct PwmSolenoid {
     pub coil: SolenoidFit,
     /// Control duty cycle D_c \[1\] for the coming periods.
     pub d_c: f64,
-    /// Pilot position seen by the fit \[m\].
-    pub x_p: f64,
     pub phase: DrivePhase,
     /// Start of the PWM period under way \[s\].
     pub t_period: f64,
@@ -199,7 +197,6 @@ impl PwmSolenoid {
             pwm,
             coil,
             d_c,
-            x_p: 0.0,
             phase: if pwm.duty_out(d_c) > 0.0 {
                 DrivePhase::On
             } else {
@@ -219,40 +216,39 @@ impl PwmSolenoid {
         let (p, d) = (&self.pwm, self.pwm.averaged_duty_out(d_c));
         d * (T::cst(p.u_s) - i * p.r_on) + (T::cst(1.0) - d) * (T::cst(-p.u_s) - i * p.r_off)
     }
-    /// Coil current i = i_L + i_d \[A\].
-    pub fn current<T: Real>(&self, x: &[T; 2]) -> T {
-        self.coil.i_l(x[0], T::cst(self.x_p)) + x[1]
+    /// Coil current i = i_L + i_d \[A\] at the armature position `x_p` \[m\] (the fit's own
+    /// axis: the pilot position for solenoid a, its mirror for b).
+    pub fn current<T: Real>(&self, x: &[T; 2], x_p: T) -> T {
+        self.coil.i_l(x[0], x_p) + x[1]
     }
     /// Voltage on the solenoid u_s \[V\] in the current phase (6–8).
-    pub fn voltage<T: Real>(&self, x: &[T; 2]) -> T {
+    pub fn voltage<T: Real>(&self, x: &[T; 2], x_p: T) -> T {
         match self.phase {
-            DrivePhase::On => self.pwm.voltage(true, self.current(x)),
-            DrivePhase::Off => self.pwm.voltage(false, self.current(x)),
+            DrivePhase::On => self.pwm.voltage(true, self.current(x, x_p)),
+            DrivePhase::Off => self.pwm.voltage(false, self.current(x, x_p)),
             DrivePhase::Blocked => T::cst(0.0),
         }
     }
     /// dλ/dt and di_d/dt at the drive's own control duty `self.d_c` (see
     /// [`Self::rhs_at_duty`]).
-    pub fn rhs<T: Real>(&self, x: &[T; 2], dx: &mut [T; 2]) {
-        self.rhs_at_duty(T::cst(self.d_c), x, dx);
+    pub fn rhs<T: Real>(&self, x: &[T; 2], x_p: T, dx: &mut [T; 2]) {
+        self.rhs_at_duty(T::cst(self.d_c), x, x_p, dx);
     }
     /// dλ/dt and di_d/dt with the control duty `d_c` \[1\], which only the averaged drive
     /// follows continuously (a valve's current PI makes it a function of the state); the
     /// switching drive's voltage is set by its phase. Driven: u_L = u_s − R i (9, 10). Blocked
     /// (i ≡ 0, the eddy current circulates through the restoring branch): d(i_L + i_d)/dt = 0
-    /// gives λ̇ = i_d / (T_s ∂i_L/∂λ + K_s).
-    pub fn rhs_at_duty<T: Real>(&self, d_c: T, x: &[T; 2], dx: &mut [T; 2]) {
-        let (k_s, t_s) = (
-            poly(&self.coil.k_s, self.x_p),
-            poly(&self.coil.t_s, self.x_p),
-        );
+    /// gives λ̇ = i_d / (T_s ∂i_L/∂λ + K_s), the armature at `x_p` \[m\] held for the instant
+    /// (the motional term ∂i_L/∂x_p · ẋ_p is outside the seed's (15)–(20)).
+    pub fn rhs_at_duty<T: Real>(&self, d_c: T, x: &[T; 2], x_p: T, dx: &mut [T; 2]) {
+        let (k_s, t_s) = (poly(&self.coil.k_s, x_p), poly(&self.coil.t_s, x_p));
         let u_l = match self.phase {
-            DrivePhase::Blocked => x[1] / (self.coil.di_l(x[0], T::cst(self.x_p)) * t_s + k_s),
+            DrivePhase::Blocked => x[1] / (self.coil.di_l(x[0], x_p) * t_s + k_s),
             _ if self.averaged => {
-                let i = self.current(x);
+                let i = self.current(x, x_p);
                 self.averaged_voltage(d_c, i) - i * self.coil.r
             }
-            _ => self.voltage(x) - self.current(x) * self.coil.r,
+            _ => self.voltage(x, x_p) - self.current(x, x_p) * self.coil.r,
         };
         *dx = [u_l, (u_l * k_s - x[1]) / t_s];
     }
@@ -282,36 +278,36 @@ impl PwmSolenoid {
         self.t_period + 1.0 / self.pwm.f_p
     }
     /// Event functions (≤ 0 while the phase holds).
-    pub fn events(&self, t: f64, x: &[f64; 2], g: &mut dyn FnMut(f64)) {
+    pub fn events(&self, t: f64, x: &[f64; 2], x_p: f64, g: &mut dyn FnMut(f64)) {
         if self.averaged {
             // Conducting until the current reaches zero; blocked until the mean voltage at
             // zero current turns positive.
             return match self.phase {
                 DrivePhase::Blocked => g(self.averaged_voltage(self.d_c, 0.0)),
-                _ => g(-self.current(x)),
+                _ => g(-self.current(x, x_p)),
             };
         }
         match self.phase {
             DrivePhase::On => g(t - self.t_off().min(self.t_next())),
             DrivePhase::Off => {
                 g(t - self.t_next());
-                g(-self.current(x));
+                g(-self.current(x, x_p));
             }
             DrivePhase::Blocked => g(t - self.t_next()),
         }
     }
     /// Applies the switching rules at t; true if the phase changed.
-    pub fn settle(&mut self, t: f64, x: &mut [f64; 2]) -> bool {
+    pub fn settle(&mut self, t: f64, x: &mut [f64; 2], x_p: f64) -> bool {
         let before = self.phase;
         if self.averaged {
             if self.phase == DrivePhase::Blocked && self.averaged_voltage(self.d_c, 0.0) > 0.0 {
                 self.phase = DrivePhase::On;
             } else if self.phase != DrivePhase::Blocked
-                && self.current(x) <= 0.0
+                && self.current(x, x_p) <= 0.0
                 && self.averaged_voltage(self.d_c, 0.0) <= 0.0
             {
                 self.phase = DrivePhase::Blocked;
-                x[0] = self.coil.flux(-x[1], self.x_p);
+                x[0] = self.coil.flux(-x[1], x_p);
             }
             return self.phase != before;
         }
@@ -328,10 +324,10 @@ impl PwmSolenoid {
         if self.phase == DrivePhase::On && self.pwm.duty_out(self.d_c) < 1.0 && t >= self.t_off() {
             self.phase = DrivePhase::Off;
         }
-        if self.phase == DrivePhase::Off && self.current(x) <= 0.0 {
+        if self.phase == DrivePhase::Off && self.current(x, x_p) <= 0.0 {
             self.phase = DrivePhase::Blocked;
             // The diode takes over at exactly zero current: i_L = −i_d.
-            x[0] = self.coil.flux(-x[1], self.x_p);
+            x[0] = self.coil.flux(-x[1], x_p);
         }
         self.phase != before
     }

@@ -213,7 +213,10 @@ impl PilotOperatedValve {
     /// Solenoid currents \[A\].
     pub fn currents<T: Real>(&self, x: &[T; 13]) -> (T, T) {
         let (a, b) = self.drives(x);
-        (self.drive_a.current(&a), self.drive_b.current(&b))
+        (
+            self.drive_a.current(&a, x[X_P]),
+            self.drive_b.current(&b, -x[X_P]),
+        )
     }
 
     /// Pilot flows into chambers A and B [m³/s] at pilot position x_p, draining to `p_t` \[Pa\]
@@ -349,8 +352,8 @@ impl ValveDynamics<13> for PilotOperatedValve {
         let zero = T::cst(0.0);
         let (mut da, mut db) = ([zero; 2], [zero; 2]);
         let (d_a, d_b) = self.acting_duties(u, x);
-        self.drive_a.rhs_at_duty(d_a, &a, &mut da);
-        self.drive_b.rhs_at_duty(d_b, &b, &mut db);
+        self.drive_a.rhs_at_duty(d_a, &a, x[X_P], &mut da);
+        self.drive_b.rhs_at_duty(d_b, &b, -x[X_P], &mut db);
         [dx[LAMBDA_A], dx[ID_A]] = da;
         [dx[LAMBDA_B], dx[ID_B]] = db;
         (dx[X_P], dx[V_P]) = match self.mode.0 {
@@ -401,8 +404,8 @@ impl ValveModel<13> for PilotOperatedValve {
     fn events(&self, t: f64, u: f64, p: &Ports, x: &[f64; 13], g: &mut dyn FnMut(f64)) {
         let (a, b) = self.drives(x);
         let (drive_a, drive_b) = self.acting_drives(u, x);
-        drive_a.events(t, &a, g);
-        drive_b.events(t, &b, g);
+        drive_a.events(t, &a, x[X_P], g);
+        drive_b.events(t, &b, -x[X_P], g);
         stop_events(
             self.mode.0,
             x[X_P],
@@ -431,8 +434,8 @@ impl ValveModel<13> for PilotOperatedValve {
             self.drive_b.d_c = self.duty(dem_b, i_b, x[E_IB]).0;
         }
         let (mut a, mut b) = self.drives(x);
-        self.drive_a.settle(t, &mut a);
-        self.drive_b.settle(t, &mut b);
+        self.drive_a.settle(t, &mut a, x[X_P]);
+        self.drive_b.settle(t, &mut b, -x[X_P]);
         [x[LAMBDA_A], x[ID_A]] = a;
         [x[LAMBDA_B], x[ID_B]] = b;
         let me = *self;
@@ -512,6 +515,36 @@ mod tests {
         x[E_IB] = (d[1] - c.kp_i * (dem_b - i_b)) / c.ki_i;
     }
 
+    /// The valve with a solenoid fit whose every coefficient moves with the armature position
+    /// (the defaults have none, seed 002's fitted values being lost), so the checks see it.
+    fn with_gap_dependent_fit(mut v: PilotOperatedValve) -> PilotOperatedValve {
+        let coil = &mut v.drive_a.coil;
+        coil.f1 = [5.5, 800.0];
+        coil.f3 = [5.0, 500.0, 2e5, 0.0];
+        coil.k_s = [0.01, 2.0, 0.0, 0.0, 0.0];
+        coil.t_s = [1e-3, 0.1, 0.0, 0.0, 0.0];
+        coil.h[0] = [300.0, 2e4, 0.0, 0.0];
+        v.drive_b.coil = v.drive_a.coil;
+        v
+    }
+
+    /// Each solenoid's fit is evaluated where its armature is: a at the pilot position, b at
+    /// its mirror (b pushes −x_p).
+    #[test]
+    fn the_solenoid_currents_follow_the_pilot_position() {
+        let v = with_gap_dependent_fit(PilotOperatedValve::default());
+        let coil = v.drive_a.coil;
+        let mut x = [0.0; 13];
+        [x[LAMBDA_A], x[ID_A], x[LAMBDA_B], x[ID_B]] = [0.2, 0.01, 0.05, 0.005];
+        x[X_P] = 1.5e-3;
+        let (i_a, i_b) = v.currents(&x);
+        assert_eq!(i_a, coil.i_l(0.2, 1.5e-3) + 0.01);
+        assert_eq!(i_b, coil.i_l(0.05, -1.5e-3) + 0.005);
+        // The gap terms move the currents by ~20 % here: a fit read at x_p = 0 would show.
+        assert!((i_a / (coil.i_l(0.2, 0.0) + 0.01) - 1.0).abs() > 0.1);
+        assert!((i_b / (coil.i_l(0.05, 0.0) + 0.005) - 1.0).abs() > 0.1);
+    }
+
     /// An operating point: the valve in its modes and drive phases, u \[1\], ports, state.
     struct Point {
         name: &'static str,
@@ -524,7 +557,7 @@ mod tests {
     /// Points away from every switching surface by far more than the difference steps, so the
     /// central differences stay on one smooth piece.
     fn points() -> Vec<Point> {
-        let base = PilotOperatedValve::default();
+        let base = with_gap_dependent_fit(PilotOperatedValve::default());
         let ports = Ports {
             p_s: 21e6,
             p_t: 1e5,
@@ -560,7 +593,7 @@ mod tests {
         (v.drive_a.phase, v.drive_a.d_c) = (DrivePhase::Blocked, 0.0);
         (v.drive_b.phase, v.drive_b.d_c) = (DrivePhase::On, 0.4);
         let mut x = [0.0; 13];
-        let lambda_a = v.drive_a.coil.flux(0.02, 0.0);
+        let lambda_a = v.drive_a.coil.flux(0.02, v.pilot.x_max);
         [x[LAMBDA_A], x[ID_A], x[LAMBDA_B], x[ID_B]] = [lambda_a, -0.02, 0.15, -0.005];
         [x[X_P], x[V_P], x[P_A], x[P_B]] = [v.pilot.x_max, 0.0, 25e5, 3e5];
         [x[X_M], x[V_M]] = [2e-4, -0.03];
@@ -598,7 +631,7 @@ mod tests {
         (v.drive_a.averaged, v.drive_b.averaged) = (true, true);
         v.drive_b.phase = DrivePhase::Blocked;
         let mut x = [0.0; 13];
-        let lambda_b = v.drive_b.coil.flux(0.01, 0.0);
+        let lambda_b = v.drive_b.coil.flux(0.01, 10e-6 - delta1);
         [x[LAMBDA_A], x[ID_A], x[LAMBDA_B], x[ID_B]] = [0.22, -0.004, lambda_b, -0.01];
         [x[X_P], x[V_P], x[P_A], x[P_B]] = [delta1 - 10e-6, 0.004, 9e5, 14e5];
         [x[X_M], x[V_M]] = [0.8e-3, 0.01];
