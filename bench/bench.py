@@ -52,6 +52,7 @@ REF_RTOL = 1e-10
 FMU_SWEEP = [1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6]
 SCIPY_SWEEP = [1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7]
 SCIPY_METHODS = ["Radau", "BDF", "LSODA"]
+GRID_FACTORS = [1, 10, 100, 1000]  # communication steps of 1, 10, 100, 1000 ms for the grid's share
 RK4_SUBS = [1, 2, 5, 10, 20, 50, 100, 200, 250, 400, 500, 1000, 2000]
 COMMANDS: list[str] = []     # every harness/tool command line of this run (bench/out/commands.txt)
 
@@ -280,6 +281,25 @@ def main() -> None:
             r["stats"] = sw
             cabi[k][rt] = r
 
+    # ---- the communication grid's share: S1, S2 at the matched rtol through coarser grids
+    log("communication grid (S1, S2 at their matched rtol)")
+    grid = {}
+    for k in ("S1", "S2"):
+        S, rt = scen[k], matched[k]
+        grid[k] = []
+        for m in GRID_FACTORS:
+            path = os.path.join(TRAJ, f"{S.key}_cabi_{rt:g}_grid{m}.bin")
+            n_reps = adaptive_reps(reps_c, cabi[k][rt]["median_s"], a.quick)
+            r = hx("cabi", "--rtol", repr(rt), "--reps", str(n_reps), "--traj", path, "--h", repr(m * sc.H),
+                   scen=S, lib=True)[0]
+            st = hx("rlib", "--rtol", repr(rt), "--h", repr(m * sc.H), scen=S)[0]
+            y = traj(path)
+            # the reference at the coarse grid's points (its own first point is t = 0 when it has one)
+            sub = ref[k][:: m] if len(ref[k]) == m * (len(y) - 1) + 1 else ref[k][m - 1:: m]
+            grid[k].append({"m": m, "rtol": rt, "median_s": r["median_s"], "min_s": min(r["wall_s"]),
+                            "comm": r["comm_steps"], "steps": st["steps"], "rejected": st["rejected"],
+                            "rhs": st["rhs_evals"], "err": max_err(y, sub)})
+
     # ---- fmpy.simulate_fmu
     log("fmpy.simulate_fmu")
     fm = {}
@@ -410,7 +430,7 @@ def main() -> None:
         prof = profile(sc.S2)
 
     R.update({"load_end": loadavg(), "src_end": src_hash(), "wall_total": time.time() - t_start})
-    d = dict(a=a, R=R, ref=ref, refinfo=refinfo, sweep=sweep, matched=matched, cabi=cabi, fm=fm, rk4=rk4,
+    d = dict(a=a, R=R, ref=ref, refinfo=refinfo, sweep=sweep, matched=matched, cabi=cabi, grid=grid, fm=fm, rk4=rk4,
              sp=sp, growth=growth, thr=thr, tool=tool, rest_a=rest_a, rest_b=rest_b, allocs=allocs,
              traces=traces, prof=prof)
     import pickle
@@ -505,7 +525,7 @@ def profile_groups(summary) -> list[tuple[str, float]]:
 
 # ------------------------------------------------------------------------------ report
 def report(a, R, ref, refinfo, sweep, matched, cabi, fm, rk4, sp, growth, thr, tool, rest_a, rest_b,
-           allocs, traces, prof) -> str:
+           allocs, traces, prof, grid=None) -> str:
     import fmpy
     import scipy
     L = []
@@ -558,9 +578,14 @@ def report(a, R, ref, refinfo, sweep, matched, cabi, fm, rk4, sp, growth, thr, t
         fast = min((c for c in cabi[k].values() if c["err"] <= TARGET_ERR), key=lambda c: c["median_s"],
                    default=cabi[k][DEFAULT_RTOL])
         ratio = tb / fast["median_s"]
+        coarse = min((g for g in (grid or {}).get(k, []) if g["err"] <= TARGET_ERR and g["m"] > 1),
+                     key=lambda g: g["median_s"], default=None)
+        free = ("" if coarse is None or ratio >= 200 else
+                f"; through a {coarse['m'] * sc.H * 1e3:g} ms grid {fmt_t(coarse['median_s'])}, "
+                f"{tb / coarse['median_s']:.1f}× (the grid's share below)")
         w(f"| {k}: ≥ 200× faster than the best scipy method at matched accuracy | best scipy: {m} "
           f"{fmt_t(tb)}; FMU (C ABI, rtol {fast['rtol']:g}) {fmt_t(fast['median_s'])} | {ratio:.1f}× faster "
-          f"(needs 200×) | {'**met**' if ratio >= 200 else '**not met**'} |")
+          f"(needs 200×){free} | {'**met**' if ratio >= 200 else '**not met**'} |")
     s3m = cabi["S3"][matched["S3"]]
     rtf_m = sc.S3.t_end / s3m["median_s"]
     w(f"| S3 ≥ 1000× real time in-process | 60 s simulated in {fmt_t(s3['median_s'])} (CPU {fmt_t(s3['cpu_median_s'])}; rtol {DEFAULT_RTOL:g}, "
@@ -659,6 +684,22 @@ def report(a, R, ref, refinfo, sweep, matched, cabi, fm, rk4, sp, growth, thr, t
           f"{c3['step_ns_median'] / 1e3:.2f} µs, 99 % {c3['step_ns_p99'] / 1e3:.2f} µs, 99.9 % "
           f"{c3['step_ns_p999'] / 1e3:.2f} µs, max {c3['step_ns_max'] / 1e3:.0f} µs (a real-time master's budget is "
           f"the worst case, not the mean).\n")
+
+    # the communication grid's share
+    w("## The communication grid's share (S1, S2 at their matched rtol, C ABI)\n")
+    w("The same runs through coarser communication grids: how much of the FMU's cost the 1 ms grid imposes "
+      "(scipy integrates without one and interpolates to the 1 ms points). The error is at the grid's own points.\n")
+    w("| scenario | communication step | comm. steps | wall: median [min] | internal steps (rejected) | rhs evals | "
+      "wall per internal step | max position error | ratio to the best scipy |")
+    w("|---|---|---|---|---|---|---|---|---|")
+    for k, rows in (grid or {}).items():
+        bests = [med(v["walls"]) for v in sp[k].values() if "walls" in v]
+        for g in rows:
+            ratio = f"{min(bests) / g['median_s']:.1f}× faster" if bests else "–"
+            w(f"| {k} | {g['m'] * sc.H * 1e3:g} ms | {fmt_n(g['comm'])} | {fmt_t(g['median_s'])} [{fmt_t(g['min_s'])}] | "
+              f"{fmt_n(g['steps'])} ({fmt_n(g['rejected'])}) | {fmt_n(g['rhs'])} | "
+              f"{g['median_s'] / max(g['steps'], 1) * 1e6:.2f} µs | {fmt_e(g['err'])} | {ratio} |")
+    w("")
 
     # where the steps go (S2)
     s2 = next(s for s in sweep["S2"] if s["rtol"] == DEFAULT_RTOL)

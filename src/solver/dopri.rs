@@ -106,9 +106,13 @@ pub fn stages<S: HybridSystem<N>, const N: usize>(
 }
 
 /// The scaled error norm of a step (weights rtol·(scale + max(|x|, |xn|)), as the
-/// Rosenbrock's) and the DOPRI5 stiffness estimate h·‖k₇ − k₆‖/‖xn − x₆‖ in the same weights
+/// Rosenbrock's), the DOPRI5 stiffness estimate h·‖k₇ − k₆‖/‖xn − x₆‖ in the same weights
 /// (≈ h·|λ| of the dominant eigenvalue; the explicit method is stable up to about 3.3), from
-/// the stages and the seventh stage k7 = f(t + h, xn).
+/// the stages and the seventh stage k7 = f(t + h, xn), and the step's lag
+/// ‖xn − x − h f0‖/‖h f0‖: the share of the initial slope's increment the step did not take.
+/// On y' = λy the lag is |R(z) − 1 − z|/|z| with z = hλ: |z|/2 for small z, 0.86 at z = −3 and
+/// 1 at the stability boundary, where R returns to 1 (R(−3.3) ≈ 0.99) and the step leaves the
+/// state where it is. It is 0 where h·f0 is below the tolerance (nothing to lag behind).
 #[allow(clippy::too_many_arguments)]
 pub fn error_and_stiffness<const N: usize>(
     x: &[f64; N],
@@ -120,27 +124,35 @@ pub fn error_and_stiffness<const N: usize>(
     idx: &[usize],
     scale: &[f64; N],
     rtol: f64,
-) -> (f64, f64) {
-    let (mut err, mut num, mut den) = (0.0, 0.0, 0.0);
+) -> (f64, f64, f64) {
+    let (mut err, mut num, mut den, mut slope, mut missed) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for &i in idx {
         let mut e = E[0] * f0[i] + E7 * k7[i];
         for (w, k) in E[2..].iter().zip(&st.k[1..]) {
             e += w * k[i];
         }
-        // One weight for the error and the stiffness ratio (which any weight leaves a ratio
-        // of norms): one division per state.
+        // One weight for the error and the ratios (which any weight leaves ratios of norms):
+        // one division per state.
         let inv_w = (scale[i] + x[i].abs().max(xn[i].abs())).recip();
         err += (h * e * inv_w).powi(2);
         num += ((k7[i] - st.k[4][i]) * inv_w).powi(2);
         den += ((xn[i] - st.x6[i]) * inv_w).powi(2);
+        slope += (h * f0[i] * inv_w).powi(2);
+        missed += ((xn[i] - x[i] - h * f0[i]) * inv_w).powi(2);
     }
-    let err = (err / idx.len().max(1) as f64).sqrt() / rtol;
+    let n = idx.len().max(1) as f64;
+    let err = (err / n).sqrt() / rtol;
     let stiffness = if den > 0.0 {
         h * (num / den).sqrt()
     } else {
         0.0
     };
-    (err, stiffness)
+    let lag = if slope >= n * rtol * rtol {
+        (missed / slope).sqrt()
+    } else {
+        0.0
+    };
+    (err, stiffness, lag)
 }
 
 /// The step-size ratio that brings an order-4 error estimate `err` to 0.9⁵ of the
@@ -170,6 +182,72 @@ fn inv_fifth_root(x: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// y' = λy.
+    struct Linear(f64);
+
+    impl HybridSystem<1> for Linear {
+        fn rhs(&self, _t: f64, x: &[f64; 1], dx: &mut [f64; 1]) {
+            dx[0] = self.0 * x[0];
+        }
+        fn events(&self, _t: f64, _x: &[f64; 1], _g: &mut dyn FnMut(f64)) {}
+        type Switch = String;
+        fn settle(&mut self, _t: f64, _x: &mut [f64; 1]) -> Option<String> {
+            None
+        }
+        fn admissible(&self, _x: &[f64; 1]) -> bool {
+            true
+        }
+        fn scale(&self) -> [f64; 1] {
+            [1.0]
+        }
+    }
+
+    /// One step of y' = λy from y = 1 is the stability polynomial R(z) = Σ z^k/k! (k ≤ 5) +
+    /// z⁶/600, and the step's lag |R(z) − 1 − z|/|z|: ≈ |z|/2 for small z, through 0.9 at
+    /// z ≈ −3.1, 1 at the boundary z ≈ −3.3 where R returns to 1; the DOPRI5 estimate is |z|.
+    #[test]
+    fn the_lag_of_a_step_on_the_linear_equation_reaches_one_at_the_stability_boundary() {
+        let lambda = -1e3;
+        let rtol = 1e-6;
+        let mut lags = Vec::new();
+        for z in [-0.01, -1.0, -2.0, -3.0, -3.1, -3.15, -3.3] {
+            let sys = Linear(lambda);
+            let (x, h, mut xn, mut st) = ([1.0], z / lambda, [0.0], Stages::new());
+            let f0 = [lambda];
+            stages(&sys, 0.0, &x, &f0, h, &[0], &mut st, &mut xn);
+            let mut k7 = [0.0];
+            sys.rhs(h, &xn, &mut k7);
+            let r = 1.0
+                + z * (1.0
+                    + z * (0.5
+                        + z * (1.0 / 6.0 + z * (1.0 / 24.0 + z * (1.0 / 120.0 + z / 600.0)))));
+            assert!((xn[0] - r).abs() < 1e-14, "z = {z}: {} vs R = {r}", xn[0]);
+            let (_, stiffness, lag) =
+                error_and_stiffness(&x, &xn, &f0, &st, &k7, h, &[0], &[1.0], rtol);
+            assert!(
+                (lag - (r - 1.0 - z).abs() / z.abs()).abs() < 1e-12,
+                "z = {z}: lag {lag}"
+            );
+            assert!(
+                (stiffness / z.abs() - 1.0).abs() < 1e-9,
+                "z = {z}: estimate {stiffness}"
+            );
+            lags.push(lag);
+        }
+        assert!((lags[0] - 0.005).abs() < 1e-4, "{lags:?}");
+        assert!(lags[3] < 0.9 && lags[5] > 0.9 && lags[6] > 0.99, "{lags:?}");
+        // A step whose initial slope is below the tolerance has no lag to speak of.
+        let sys = Linear(lambda);
+        let (x, h, mut xn, mut st) = ([1e-12], 3.3 / -lambda, [0.0], Stages::new());
+        let f0 = [lambda * x[0]];
+        stages(&sys, 0.0, &x, &f0, h, &[0], &mut st, &mut xn);
+        let k7 = [lambda * xn[0]];
+        assert_eq!(
+            error_and_stiffness(&x, &xn, &f0, &st, &k7, h, &[0], &[1.0], rtol).2,
+            0.0
+        );
+    }
 
     #[test]
     fn the_inverse_fifth_root_is_pows_to_a_few_ulp() {

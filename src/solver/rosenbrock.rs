@@ -242,6 +242,19 @@ pub const KINK_LOCATION: f64 = 1e-3;
 /// value DOPRI5 uses, Hairer & Wanner).
 pub const STIFF_LIMIT: f64 = 3.25;
 
+/// Lag of an explicit step ([`dopri::error_and_stiffness`]) beyond which it counts as stiff
+/// even where the DOPRI5 estimate says not: the step left the state nearly where it was
+/// though its initial slope says otherwise, as a step at the stability boundary does (the lag
+/// of y' = λy passes 0.9 at hλ ≈ −3.1). Seen on the default experiment after the end-stop
+/// impact at rtol 1e-4: DP5 held chamber B 27 kPa above its equilibrium for a second, at a
+/// fixed point of the step map (x_{n+1} = x_n, f ≠ 0) that its step-size controller held too
+/// (error 0.59 every step), with the chord estimate at 2.2 and h·ρ(J) 1.7 there.
+pub const STALLED_LAG: f64 = 0.9;
+
+/// Votes for the implicit method a stalled step casts: three in a row turn the integration
+/// implicit. A single one is no sign (a step across a turning point lags as much).
+pub const STALLED_VOTES: u32 = IMPLICIT_VOTES / 3;
+
 /// Consecutive explicit steps for the implicit method after which the integrator turns
 /// implicit: an explicit method at its stability boundary still converges, with its step
 /// held there by rejections, so a few stiff steps are no reason to switch (DOPRI5 waits for
@@ -635,15 +648,15 @@ impl<const N: usize> Rosenbrock<N> {
                 }
                 // The explicit step evaluates its last stage at the step's end: that is the
                 // end's derivative and events, should the step be accepted.
-                let (attempt, g_known, stiffness) = if self.explicit {
+                let (attempt, g_known, (stiffness, lag)) = if self.explicit {
                     let dp = &mut self.dp;
                     let n = dopri::stages(sys, *t, x, lin.f0, h, idx, dp, &mut xn);
                     let g = sys.rhs_and_max_event(*t + h, &xn, &mut f_end);
                     self.stats.rhs_evals += n + 1;
-                    let (err, stiff) = self.explicit_error(x, &xn, &f_end, &lin, h, idx);
-                    (Some(err), Some(g), stiff)
+                    let (err, stiff, lag) = self.explicit_error(x, &xn, &f_end, &lin, h, idx);
+                    (Some(err), Some(g), (stiff, lag))
                 } else {
-                    (self.step(sys, x, &lin, h, idx, &mut xn), None, 0.0)
+                    (self.step(sys, x, &lin, h, idx, &mut xn), None, (0.0, 0.0))
                 };
                 let size_factor = if self.explicit {
                     dopri::size_factor
@@ -715,11 +728,13 @@ impl<const N: usize> Rosenbrock<N> {
                     // method takes the same step there, with fewer evaluations).
                     let h_next = (h * grow).min(cap);
                     let stiff = h_next * stiffness / h > STIFF_LIMIT;
+                    let stalled = lag > STALLED_LAG;
                     let capped = h >= remaining - eps_t && err < OVERACCURATE;
                     // A step held at the boundary hovers about it: only a run of steps clear
                     // of it (DOPRI5's six) clears the votes.
-                    if stiff || capped {
-                        (self.implicit_votes, self.calm_steps) = (self.implicit_votes + 1, 0);
+                    if stiff || capped || stalled {
+                        let votes = if stalled { STALLED_VOTES } else { 1 };
+                        (self.implicit_votes, self.calm_steps) = (self.implicit_votes + votes, 0);
                     } else {
                         self.calm_steps += 1;
                         if self.calm_steps >= CALM_STEPS {
@@ -791,8 +806,9 @@ impl<const N: usize> Rosenbrock<N> {
         Some(self.explicit_error(x, xn, &k7, lin, h, idx).0)
     }
 
-    /// The error norm and stiffness estimate of the explicit step from x to xn whose stages
-    /// are in `self.dp`, given its seventh stage k7 = f(t + h, xn).
+    /// The error norm, stiffness estimate and lag ([`dopri::error_and_stiffness`]) of the
+    /// explicit step from x to xn whose stages are in `self.dp`, given its seventh stage
+    /// k7 = f(t + h, xn).
     fn explicit_error(
         &self,
         x: &[f64; N],
@@ -801,7 +817,7 @@ impl<const N: usize> Rosenbrock<N> {
         lin: &Linearization<'_, N>,
         h: f64,
         idx: &[usize],
-    ) -> (f64, f64) {
+    ) -> (f64, f64, f64) {
         dopri::error_and_stiffness(x, xn, lin.f0, &self.dp, k7, h, idx, lin.scale, self.rtol)
     }
 

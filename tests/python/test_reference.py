@@ -261,3 +261,32 @@ def test_input_steps_match_reference(fmu_path):
     assert r["v"][-1] == pytest.approx(v, rel=1e-6), (r["v"][-1], v)
     assert r["p_A"][-1] == pytest.approx(p_A, rel=1e-6) and r["p_B"][-1] == pytest.approx(p_B, rel=1e-6)
     assert r["x_v"][-1] == pytest.approx(x_v, rel=1e-12)
+
+
+@pytest.mark.parametrize("tol", (1e-3, 1e-4, 1e-5))
+def test_chamber_pressures_settle_through_coarse_communication_steps(fmu_path, reference, tol):
+    """After the impact (``extend``) the bridge settles with p_A -> p_S and p_B -> p_T, where
+    the orifices' slope grows without bound as their Δp vanishes: a loose tolerance and long
+    communication steps (10, 100, 500 ms) leave the integrator free to take long steps there.
+    The pressures at the communication points after 1.05 s stay within 3·tol·p_S of the
+    reference (the chamber states' absolute tolerance is tol·p_S/β). Measured: at most
+    2.4·tol·p_S (p_A through 10 ms steps at tol 1e-3 and 1e-4, ROS34PW2 alternating about
+    the equilibrium), p_B at most 1.45·tol·p_S; no grid point of p_B below 96.9 kPa.
+
+    Before the explicit method's stalled steps counted for the implicit one it stalled there:
+    at tol 1e-4 with 100 ms steps it held chamber B 25 kPa (11.8·tol·p_S) above its
+    equilibrium for a second (a fixed point of its step map, f ≠ 0); 6.7·tol·p_S at tol 1e-5
+    through 10 ms steps; at tol 1e-3 through 100 ms steps chamber B went into cavitation
+    (p_B down to 49 kPa at the grid points).
+    """
+    ref = reference("extend")
+    t_ref = np.round(ref["time"], 9)
+    for h in (0.01, 0.1, 0.5):
+        r = fmpy.simulate_fmu(fmu_path, stop_time=2.0, relative_tolerance=tol, output_interval=h)
+        after = r["time"] > 1.05
+        idx = np.searchsorted(t_ref, np.round(r["time"][after], 9))
+        assert np.allclose(ref["time"][idx], r["time"][after], rtol=0, atol=1e-9)
+        for p in ("p_A", "p_B"):
+            err = float(np.max(np.abs(r[p][after] - ref[p][idx])))
+            assert err <= 3 * tol * P_S, f"{p}: {err:.3g} Pa off at tol {tol:g}, step {h:g} s"
+        assert np.min(r["p_B"]) > 0.5 * rm.DEFAULTS["p_T"], f"p_B down to {np.min(r['p_B']):.3g} Pa"
