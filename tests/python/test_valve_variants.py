@@ -12,6 +12,8 @@ Run `pytest -s` for the figures.
 
 from __future__ import annotations
 
+import re
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -58,6 +60,12 @@ def test_variant_validates_and_lists_only_its_valve(variant):
     # Value references are the full FMU's.
     full_vr = {v.name: v.valueReference for v in full.modelVariables}
     assert all(full_vr[v.name] == v.valueReference for v in md.modelVariables)
+    # Its documentation/index.html has a row for each variable it declares and for no other.
+    with zipfile.ZipFile(path) as z:
+        html = z.read("documentation/index.html").decode("utf-8")
+    rows = set(re.findall(r'<tr id="var-[^"]*"><td class="name"><code>([^<]*)</code>', html))
+    assert rows == {v.name for v in md.modelVariables}, rows ^ {v.name for v in md.modelVariables}
+    assert f"<h1>ServoCylinder_{name}</h1>" in html
 
 
 def test_variant_default_experiment_is_the_full_fmu_with_its_valve_model(variant, fmu_path):

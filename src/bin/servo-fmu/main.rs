@@ -86,7 +86,6 @@ fn package(release_dir: &Path, fmu_dir: &Path) -> Result<Vec<PathBuf>, String> {
     let binary = std::fs::read(&so)
         .map_err(|e| format!("cannot read {}: {e} (build with --release)", so.display()))?;
     std::fs::create_dir_all(fmu_dir).map_err(|e| e.to_string())?;
-    let index = doc::index_html();
     let fmus = std::iter::once((variables::MODEL_IDENTIFIER, MODEL_DESCRIPTION_XML)).chain(
         ExportedModel::VARIANTS
             .iter()
@@ -110,7 +109,7 @@ fn package(release_dir: &Path, fmu_dir: &Path) -> Result<Vec<PathBuf>, String> {
             &binary,
         )?;
         // FMI 2.0 §2.3: documentation/index.html is the entry point.
-        add("documentation/index.html", index.as_bytes())?;
+        add("documentation/index.html", doc::index_html(xml).as_bytes())?;
         add("documentation/model.md", doc::MODEL_MD.as_bytes())?;
         add(
             "documentation/parameterisation.md",
@@ -378,7 +377,7 @@ fn main() {
             None => Err("show: which scenario?".into()),
         },
         "doc" => {
-            let html = doc::index_html();
+            let html = doc::index_html(MODEL_DESCRIPTION_XML);
             match (args.get(1).map(String::as_str), args.get(2)) {
                 (Some("--out"), Some(f)) => std::fs::write(f, html)
                     .map_err(|e| format!("{f}: {e}"))
