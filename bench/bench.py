@@ -700,6 +700,21 @@ def report(a, R, ref, refinfo, sweep, matched, cabi, fm, rk4, sp, growth, thr, t
               f"{fmt_n(g['steps'])} ({fmt_n(g['rejected'])}) | {fmt_n(g['rhs'])} | "
               f"{g['median_s'] / max(g['steps'], 1) * 1e6:.2f} µs | {fmt_e(g['err'])} | {ratio} |")
     w("")
+    # What 200x the best scipy method leaves: model evaluations at the RK4 run's cost per evaluation
+    # (RK4 does little else), against the fewest evaluations any method needed at matched accuracy.
+    for k in (grid or {}):
+        r = rk4.get(k, {})
+        best = [(med(v["walls"]), m, v) for m, v in sp.get(k, {}).items() if "walls" in v]
+        if not r.get("sub") or not best:
+            continue
+        tb, m, v = min(best, key=lambda x: x[0])
+        per_eval = min(r["wall_s"]) / r["rhs_evals"]
+        fmu_fewest = min(g["rhs"] for g in grid[k] if g["err"] <= TARGET_ERR)
+        sp_fewest = min((u["nfev"], n_) for n_, u in sp[k].items() if "walls" in u)
+        w(f"{k}: 200× {m}'s {fmt_t(tb)} is {fmt_t(tb / 200)}, {tb / 200 / per_eval:,.0f} evaluations of the model at "
+          f"{per_eval * 1e9:.0f} ns each (the RK4 row: {fmt_t(min(r['wall_s']))} for {fmt_n(r['rhs_evals'])}), before any "
+          f"solver work; at ≤ 0.1 mm the FMU needs {fmt_n(fmu_fewest)} at the fewest (the grids above), scipy "
+          f"{fmt_n(sp_fewest[0])} ({sp_fewest[1]}).\n")
 
     # where the steps go (S2)
     s2 = next(s for s in sweep["S2"] if s["rtol"] == DEFAULT_RTOL)
