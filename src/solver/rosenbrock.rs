@@ -242,17 +242,18 @@ pub const KINK_LOCATION: f64 = 1e-3;
 /// value DOPRI5 uses, Hairer & Wanner).
 pub const STIFF_LIMIT: f64 = 3.25;
 
-/// Lag of an explicit step ([`dopri::error_and_stiffness`]) beyond which it counts as stiff
+/// Lag of an explicit step (`dopri::error_and_stiffness`) beyond which it counts as stiff
 /// even where the DOPRI5 estimate says not: the step left the state nearly where it was
 /// though its initial slope says otherwise, as a step at the stability boundary does (the lag
 /// of y' = λy passes 0.9 at hλ ≈ −3.1). Seen on the default experiment after the end-stop
-/// impact at rtol 1e-4: DP5 held chamber B 27 kPa above its equilibrium for a second, at a
+/// impact at rtol 1e-4: DP5 held chamber B 25 kPa above its equilibrium for a second, at a
 /// fixed point of the step map (x_{n+1} = x_n, f ≠ 0) that its step-size controller held too
 /// (error 0.59 every step), with the chord estimate at 2.2 and h·ρ(J) 1.7 there.
 pub const STALLED_LAG: f64 = 0.9;
 
 /// Votes for the implicit method a stalled step casts: three in a row turn the integration
-/// implicit. A single one is no sign (a step across a turning point lags as much).
+/// implicit. A single one is no sign: a step across a turning point lags as much (S2's limit
+/// cycle has such steps; switching at the first took 5,759 steps instead of 3,906 at 1e-5).
 pub const STALLED_VOTES: u32 = IMPLICIT_VOTES / 3;
 
 /// Consecutive explicit steps for the implicit method after which the integrator turns
