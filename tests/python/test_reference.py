@@ -269,9 +269,10 @@ def test_chamber_pressures_settle_through_coarse_communication_steps(fmu_path, r
     the orifices' slope grows without bound as their Δp vanishes: a loose tolerance and long
     communication steps (10, 100, 500 ms) leave the integrator free to take long steps there.
     The pressures at the communication points after 1.05 s stay within 3·tol·p_S of the
-    reference (the chamber states' absolute tolerance is tol·p_S/β). Measured: at most
-    2.4·tol·p_S (p_A through 10 ms steps at tol 1e-3 and 1e-4, ROS34PW2 alternating about
-    the equilibrium), p_B at most 1.45·tol·p_S; no grid point of p_B below 96.9 kPa.
+    reference (the chamber states' absolute tolerance is tol·p_S/β, their error weight
+    tol·(p_S/β + |s|), ≈ 2·tol·p_S/β for chamber A at supply pressure). Measured: at most
+    2.4·tol·p_S (p_A through 10 ms steps at tol 1e-3 and 1e-4), p_B at most 1.45·tol·p_S; no
+    grid point of p_B below 96.9 kPa.
 
     Before the explicit method's stalled steps counted for the implicit one it stalled there:
     at tol 1e-4 with 100 ms steps it held chamber B 25 kPa (11.8·tol·p_S) above its
