@@ -707,7 +707,7 @@ def report(a, R, ref, refinfo, sweep, matched, cabi, fm, rk4, sp, growth, thr, t
         best = [(med(v["walls"]), m, v) for m, v in sp.get(k, {}).items() if "walls" in v]
         if not r.get("sub") or not best:
             continue
-        tb, m, v = min(best, key=lambda x: x[0])
+        tb, m, _ = min(best, key=lambda x: x[0])
         per_eval = min(r["wall_s"]) / r["rhs_evals"]
         fmu_fewest = min(g["rhs"] for g in grid[k] if g["err"] <= TARGET_ERR)
         sp_fewest = min((u["nfev"], n_) for n_, u in sp[k].items() if "walls" in u)

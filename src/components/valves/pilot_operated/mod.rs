@@ -223,9 +223,13 @@ impl PwmSolenoid {
     }
     /// Voltage on the solenoid u_s \[V\] in the current phase (6–8).
     pub fn voltage<T: Real>(&self, x: &[T; 2], x_p: T) -> T {
+        self.voltage_at(self.current(x, x_p))
+    }
+    /// [`Self::voltage`] at the coil current `i` \[A\].
+    fn voltage_at<T: Real>(&self, i: T) -> T {
         match self.phase {
-            DrivePhase::On => self.pwm.voltage(true, self.current(x, x_p)),
-            DrivePhase::Off => self.pwm.voltage(false, self.current(x, x_p)),
+            DrivePhase::On => self.pwm.voltage(true, i),
+            DrivePhase::Off => self.pwm.voltage(false, i),
             DrivePhase::Blocked => T::cst(0.0),
         }
     }
@@ -244,11 +248,15 @@ impl PwmSolenoid {
         let (k_s, t_s) = (poly(&self.coil.k_s, x_p), poly(&self.coil.t_s, x_p));
         let u_l = match self.phase {
             DrivePhase::Blocked => x[1] / (self.coil.di_l(x[0], x_p) * t_s + k_s),
-            _ if self.averaged => {
+            _ => {
                 let i = self.current(x, x_p);
-                self.averaged_voltage(d_c, i) - i * self.coil.r
+                let u_s = if self.averaged {
+                    self.averaged_voltage(d_c, i)
+                } else {
+                    self.voltage_at(i)
+                };
+                u_s - i * self.coil.r
             }
-            _ => self.voltage(x, x_p) - self.current(x, x_p) * self.coil.r,
         };
         *dx = [u_l, (u_l * k_s - x[1]) / t_s];
     }

@@ -209,14 +209,16 @@ impl PilotOperatedValve {
     fn drives<T: Real>(&self, x: &[T; 13]) -> ([T; 2], [T; 2]) {
         ([x[LAMBDA_A], x[ID_A]], [x[LAMBDA_B], x[ID_B]])
     }
+    /// The armature travel \[m\] each solenoid's fit reads at pilot position `x_p` \[m\]:
+    /// solenoid a pushes +x_p, b −x_p.
+    fn armatures<T: Real>(x_p: T) -> (T, T) {
+        (x_p, -x_p)
+    }
 
     /// Solenoid currents \[A\].
     pub fn currents<T: Real>(&self, x: &[T; 13]) -> (T, T) {
-        let (a, b) = self.drives(x);
-        (
-            self.drive_a.current(&a, x[X_P]),
-            self.drive_b.current(&b, -x[X_P]),
-        )
+        let ((a, b), (s_a, s_b)) = (self.drives(x), Self::armatures(x[X_P]));
+        (self.drive_a.current(&a, s_a), self.drive_b.current(&b, s_b))
     }
 
     /// Pilot flows into chambers A and B [m³/s] at pilot position x_p, draining to `p_t` \[Pa\]
@@ -246,9 +248,9 @@ impl PilotOperatedValve {
 
     /// Net force on the pilot \[N\] (1).
     fn pilot_force<T: Real>(&self, x: &[T; 13], x_p: T, v_p: T, p_t: T) -> T {
-        let (a, b) = self.drives(x);
+        let ((a, b), (s_a, s_b)) = (self.drives(x), Self::armatures(x_p));
         let pl = &self.pilot;
-        let f_m = self.drive_a.coil.force(a[0], x_p) - self.drive_b.coil.force(b[0], -x_p);
+        let f_m = self.drive_a.coil.force(a[0], s_a) - self.drive_b.coil.force(b[0], s_b);
         f_m - pl.spring.force(x_p)
             - v_p * pl.b
             - (v_p / self.v_friction).tanh() * pl.f_coulomb
@@ -352,8 +354,9 @@ impl ValveDynamics<13> for PilotOperatedValve {
         let zero = T::cst(0.0);
         let (mut da, mut db) = ([zero; 2], [zero; 2]);
         let (d_a, d_b) = self.acting_duties(u, x);
-        self.drive_a.rhs_at_duty(d_a, &a, x[X_P], &mut da);
-        self.drive_b.rhs_at_duty(d_b, &b, -x[X_P], &mut db);
+        let (s_a, s_b) = Self::armatures(x[X_P]);
+        self.drive_a.rhs_at_duty(d_a, &a, s_a, &mut da);
+        self.drive_b.rhs_at_duty(d_b, &b, s_b, &mut db);
         [dx[LAMBDA_A], dx[ID_A]] = da;
         [dx[LAMBDA_B], dx[ID_B]] = db;
         (dx[X_P], dx[V_P]) = match self.mode.0 {
@@ -404,8 +407,9 @@ impl ValveModel<13> for PilotOperatedValve {
     fn events(&self, t: f64, u: f64, p: &Ports, x: &[f64; 13], g: &mut dyn FnMut(f64)) {
         let (a, b) = self.drives(x);
         let (drive_a, drive_b) = self.acting_drives(u, x);
-        drive_a.events(t, &a, x[X_P], g);
-        drive_b.events(t, &b, -x[X_P], g);
+        let (s_a, s_b) = Self::armatures(x[X_P]);
+        drive_a.events(t, &a, s_a, g);
+        drive_b.events(t, &b, s_b, g);
         stop_events(
             self.mode.0,
             x[X_P],
@@ -434,8 +438,9 @@ impl ValveModel<13> for PilotOperatedValve {
             self.drive_b.d_c = self.duty(dem_b, i_b, x[E_IB]).0;
         }
         let (mut a, mut b) = self.drives(x);
-        self.drive_a.settle(t, &mut a, x[X_P]);
-        self.drive_b.settle(t, &mut b, -x[X_P]);
+        let (s_a, s_b) = Self::armatures(x[X_P]);
+        self.drive_a.settle(t, &mut a, s_a);
+        self.drive_b.settle(t, &mut b, s_b);
         [x[LAMBDA_A], x[ID_A]] = a;
         [x[LAMBDA_B], x[ID_B]] = b;
         let me = *self;
