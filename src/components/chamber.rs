@@ -7,17 +7,30 @@
 //! as p → 0 it tends to p, so a chamber being emptied approaches 0 Pa (absolute) without ever
 //! reaching it: the void fills with air.
 
+use fmu_derive::Variables;
 use crate::ad::Real;
 
 /// Reference pressure p0 of the air fraction: atmosphere \[Pa\].
 pub const P_AIR_REF_PA: f64 = 1e5;
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default, Variables)]
 pub struct Fluid {
     /// Bulk modulus of the air-free liquid β \[Pa\].
+    #[variable(vr = 38, name = "fluid.beta", unit = "Pa", start = 1e9, min = 1e6, max = 1e12,
+        description = "bulk modulus of the air-free liquid (1 MPa ... 1 TPa)")]
     pub beta: f64,
     /// Free-air volume fraction ε at `P_AIR_REF_PA` \[1\].
+    #[variable(vr = 41, name = "fluid.air_fraction", unit = "1", start = 1e-5, min = 0.0, exclusive_min, max = 0.5,
+        description = "free-air volume fraction at 1e5 Pa; sets the cavitation floor (pressures fall towards 0 Pa, never below)")]
     pub air_fraction: f64,
+    /// Density ρ \[kg/m³\] and kinematic viscosity ν [m²/s]: the chambers do not use them; the
+    /// model hands them to every metering edge.
+    #[variable(vr = 39, name = "fluid.rho", unit = "kg/m3", start = 870.0, min = 100.0, max = 2e4,
+        description = "density (100 ... 20000 kg/m3: the range of liquids)")]
+    pub rho: f64,
+    #[variable(vr = 40, name = "fluid.nu", unit = "m2/s", start = 4.6e-5, min = 1e-8, max = 1.0,
+        description = "kinematic viscosity (sets the laminar-turbulent transition of the edges)")]
+    pub nu: f64,
 }
 
 impl Fluid {
@@ -297,6 +310,8 @@ mod tests {
             let fluid = Fluid {
                 beta,
                 air_fraction: eps,
+                rho: Fluid::RHO_START,
+                nu: Fluid::NU_START,
             };
             let (s_k, width) = fluid.knee().expect("air has a knee");
             let p_k = fluid.pressure(s_k);
@@ -314,6 +329,8 @@ mod tests {
             assert!(soft < 0.02 && stiff > 0.95, "{soft} {stiff}");
         }
         let liquid = Fluid {
+            rho: Fluid::RHO_START,
+            nu: Fluid::NU_START,
             beta: 1e9,
             air_fraction: 0.0,
         };
@@ -334,6 +351,8 @@ mod tests {
     fn c1_blocked_piston_compressibility() {
         // dP/dt = β Q / V (eq. 2.1b with ẏ = 0), exact as the air fraction vanishes.
         let f = Fluid {
+            rho: Fluid::RHO_START,
+            nu: Fluid::NU_START,
             beta: 1.4e9,
             air_fraction: 1e-12,
         };
@@ -346,6 +365,8 @@ mod tests {
     fn log_volume_state_round_trips_and_carries_the_same_dynamics() {
         for eps in [1e-12, 1e-7, 1e-5, 1e-2] {
             let f = Fluid {
+                rho: Fluid::RHO_START,
+                nu: Fluid::NU_START,
                 beta: 1e9,
                 air_fraction: eps,
             };
@@ -375,6 +396,8 @@ mod tests {
     fn the_liquid_newton_agrees_with_the_bracketed_solve() {
         for eps in [1e-12, 1e-7, 1e-5, 1e-3] {
             let f = Fluid {
+                rho: Fluid::RHO_START,
+                nu: Fluid::NU_START,
                 beta: 1e9,
                 air_fraction: eps,
             };
@@ -397,6 +420,8 @@ mod tests {
     #[test]
     fn air_softens_the_fluid_only_at_low_pressure_and_gives_a_floor() {
         let f = Fluid {
+            rho: Fluid::RHO_START,
+            nu: Fluid::NU_START,
             beta: 1e9,
             air_fraction: 1e-5,
         };

@@ -7,11 +7,14 @@
 
 /// Second-order, critically damped state-variable filter on the position demand: gives the
 /// smooth y_d, v_d = ẏ_d (2.14a) and a_d = ÿ_d (2.14b) the feedforward needs.
+use fmu_derive::Variables;
 use crate::ad::Real;
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default, Variables)]
 pub struct ReferenceFilter {
     /// Natural frequency ω_f [rad/s].
+    #[variable(vr = 64, name = "control.omega_ref", unit = "rad/s", start = 20.0, min = 0.0, exclusive_min, max = 1e5,
+        description = "pid_feedforward: natural frequency of the critically damped demand filter giving y_d, v_d, a_d")]
     pub omega: f64,
 }
 
@@ -24,18 +27,28 @@ impl ReferenceFilter {
 
 /// The feedforward of seed 000 eq. 2.21a,b: the command that moves the piston at v_d with
 /// acceleration a_d for incompressible oil and an ideal valve, given a model of the load.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default, Variables)]
 pub struct Feedforward {
     /// Piston areas A_a1 (cap), A_a2 (rod) \[m²\].
+    #[internal]
     pub a_a: f64,
+    #[internal]
     pub a_b: f64,
     /// Valve gains C_vA, C_vB: Q = C_v u sqrt(Δp) [m³/(s·Pa^½)].
+    #[internal]
     pub cv_a: f64,
+    #[internal]
     pub cv_b: f64,
     /// The controller's model of the moving mass \[kg\], viscous friction [N·s/m] and
     /// friction level F0 \[N\] (eq. 2.17).
+    #[variable(vr = 65, name = "control.ff_m", unit = "kg", start = 100.0, min = 0.0, max = 1e9,
+        description = "pid_feedforward: the feedforward's model of the moving mass")]
     pub m: f64,
+    #[variable(vr = 66, name = "control.ff_b", unit = "N.s/m", start = 2000.0, min = 0.0, max = 1e9,
+        description = "pid_feedforward: the feedforward's model of the viscous friction")]
     pub b: f64,
+    #[variable(vr = 67, name = "control.ff_F0", unit = "N", start = 400.0, min = 0.0, max = 1e9,
+        description = "pid_feedforward: the feedforward's friction level F0 (seed 000 eq. 2.17)")]
     pub f0: f64,
 }
 
@@ -67,11 +80,17 @@ impl Feedforward {
 }
 
 /// PID feedback (eq. 2.15b) V_b = k_p e + k_i ∫e + k_d ė on e = y_d − y (2.15c).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default, Variables)]
 pub struct Pid {
     /// Gains [1/m], [1/(m·s)], [s/m].
+    #[variable(vr = 60, name = "control.kp", unit = "1/m", start = 20.0,
+        description = "pid_feedforward: proportional gain, valve command per metre of error")]
     pub kp: f64,
+    #[variable(vr = 61, name = "control.ki", unit = "1/(m.s)", start = 0.0,
+        description = "pid_feedforward: integral gain")]
     pub ki: f64,
+    #[variable(vr = 62, name = "control.kd", unit = "s/m", start = 0.0,
+        description = "pid_feedforward: derivative gain, on the error rate v_d - v")]
     pub kd: f64,
 }
 

@@ -242,16 +242,16 @@ impl<M: Model> Instance<M> {
         log_sink: Option<LogSink>,
         logging_on: bool,
     ) -> Result<Self, (Option<LogSink>, String)> {
-        let presets: &[(u32, i32)] = if token == M::INSTANTIATION_TOKEN {
+        let presets: &[(u32, i32)] = if token == M::INSTANTIATION_TOKEN.as_str() {
             &[]
         } else if let Some(v) = M::VARIANTS.iter().find(|v| v.token == token) {
-            v.enums
+            &v.enums
         } else {
             return Err((
                 log_sink,
                 format!(
                     "fmi2Instantiate: GUID {token} does not match this FMU's {}; the modelDescription.xml and the binary come from different builds",
-                    M::INSTANTIATION_TOKEN
+                    M::INSTANTIATION_TOKEN.as_str()
                 ),
             ));
         };
@@ -814,13 +814,13 @@ impl<M: Model> Instance<M> {
             }
             None => w.u8(0),
         }
-        w.finish(M::INSTANTIATION_TOKEN)
+        w.finish(&M::INSTANTIATION_TOKEN)
     }
 
     /// Decodes and checks a blob from [`Self::save_state`] (of this or another instance of the same
     /// model) without touching the instance.
     pub fn decode_state(blob: &[u8]) -> Result<Snapshot<M>, String> {
-        let mut r = Reader::open(blob, M::INSTANTIATION_TOKEN)?;
+        let mut r = Reader::open(blob, &M::INSTANTIATION_TOKEN)?;
         let phase = Phase::from_u8(r.u8()?).ok_or("state blob holds an unknown FMI state")?;
         let start_time = r.finite("start time")?;
         let stop_time = r.opt_f64()?;
@@ -858,7 +858,7 @@ impl<M: Model> Instance<M> {
             ));
         }
         let mut enums = Vec::with_capacity(n_enums);
-        for var in M::ENUM_VARIABLES {
+        for var in M::ENUM_VARIABLES.iter() {
             let e = r.u32()? as i32;
             var.check(e).map_err(|e| format!("state blob: {e}"))?;
             enums.push(e);
@@ -938,7 +938,8 @@ impl<M: Model> Instance<M> {
 mod tests {
     use super::*;
 
-    use crate::fmi2::{EnumVariable, EventSink, Variable};
+    use crate::fmi2::{EnumVariable, EventSink, Table, Variable};
+    use std::sync::LazyLock;
 
     #[test]
     fn every_non_finite_value_is_found_wherever_it_is() {
@@ -966,17 +967,23 @@ mod tests {
         causality: Causality::Output,
         variability: Variability::Continuous,
         unit: "1",
+        display_unit: "",
         start: 0.0,
         min: f64::NEG_INFINITY,
         min_exclusive: false,
         max: f64::INFINITY,
         description: "",
     }];
+    static FAULTY_TABLE: Table<Variable> = LazyLock::new(|| FAULTY_VARS.to_vec());
+    static NO_ENUMS: Table<EnumVariable> = LazyLock::new(Vec::new);
+    static NO_VARIANTS: Table<crate::fmi2::Variant> = LazyLock::new(Vec::new);
+    static FAULTY_TOKEN: LazyLock<String> = LazyLock::new(|| "{faulty}".into());
     impl Model for Faulty {
         const MODEL_IDENTIFIER: &'static str = "Faulty";
-        const INSTANTIATION_TOKEN: &'static str = "{faulty}";
-        const VARIABLES: &'static [Variable] = FAULTY_VARS;
-        const ENUM_VARIABLES: &'static [EnumVariable] = &[];
+        const INSTANTIATION_TOKEN: &'static LazyLock<String> = &FAULTY_TOKEN;
+        const VARIABLES: &'static Table<Variable> = &FAULTY_TABLE;
+        const ENUM_VARIABLES: &'static Table<EnumVariable> = &NO_ENUMS;
+        const VARIANTS: &'static Table<crate::fmi2::Variant> = &NO_VARIANTS;
         const DEFAULT_TOLERANCE: f64 = 1e-6;
         // No states: model exchange serves it as a pure function of time.
         const STATES: &'static [crate::fmi2::StateVariable] = &[];

@@ -2,10 +2,16 @@
 //! order, value references, logging, FMU state) and nothing of hydraulics: a model plugs in
 //! through [`Model`], the C ABI lives in `ffi.rs`, the only module with `unsafe` code.
 
+pub mod declare;
+pub mod description;
+#[allow(unsafe_code)]
 pub mod ffi;
 pub mod instance;
 mod log_categories;
 pub mod state_blob;
+
+/// A table the model builds once from its declarations, on first use.
+pub type Table<T> = std::sync::LazyLock<Vec<T>>;
 
 pub use log_categories::LOG_CATEGORIES;
 
@@ -37,7 +43,7 @@ pub enum Variability {
     Fixed,
 }
 
-/// One Real variable of the model description (generated from the declarative table).
+/// One Real variable of the model description (declared with `#[variable(...)]`).
 #[derive(Clone, Copy, Debug)]
 pub struct Variable {
     pub vr: u32,
@@ -45,6 +51,8 @@ pub struct Variable {
     pub causality: Causality,
     pub variability: Variability,
     pub unit: &'static str,
+    /// The display unit tools offer for it ("" for none).
+    pub display_unit: &'static str,
     /// Start value (0 for calculated outputs).
     pub start: f64,
     pub min: f64,
@@ -54,15 +62,40 @@ pub struct Variable {
     pub description: &'static str,
 }
 
-/// One continuous state of model exchange (generated from the declarative table).
+/// One continuous state of model exchange.
 #[derive(Clone, Copy, Debug)]
 pub struct StateVariable {
     /// Value references of the state and of its derivative (both [`Causality::Local`]).
     pub vr: u32,
     pub der_vr: u32,
     pub name: &'static str,
+    /// Units of the state and of its time derivative.
+    pub unit: &'static str,
+    pub der_unit: &'static str,
     /// Magnitude at the default parameters (the XML's `nominal`), in the state's unit.
     pub nominal: f64,
+    pub description: &'static str,
+}
+
+/// A DefaultExperiment.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Experiment {
+    pub start_time: f64,
+    pub stop_time: f64,
+    pub tolerance: f64,
+    pub step_size: f64,
+}
+
+/// A variant FMU as declared (modelDescription/ServoCylinder.toml): the enumeration item its
+/// GUID presets and the name prefixes of the variables it leaves out.
+#[derive(Clone, Copy, Debug)]
+pub struct VariantDecl {
+    pub model_name: &'static str,
+    pub preset_variable: &'static str,
+    pub preset_item: &'static str,
+    pub experiment: Experiment,
+    pub hidden: &'static [&'static str],
+    pub description: &'static str,
 }
 
 /// Which interface an instance serves (fmi2Type).
@@ -75,13 +108,13 @@ pub enum Interface {
 /// A variant FMU built from the same binary: its own modelDescription.xml (a subset of the
 /// variables, its own DefaultExperiment) and GUID, and the enumeration values its GUID presets
 /// at fmi2Instantiate.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct Variant {
+    pub decl: VariantDecl,
     pub model_name: &'static str,
-    pub token: &'static str,
+    pub token: String,
     /// (Integer value reference, value) set at instantiation.
-    pub enums: &'static [(u32, i32)],
-    pub model_description: &'static str,
+    pub enums: Vec<(u32, i32)>,
     /// Its DefaultExperiment's stop time \[s\].
     pub stop_time: f64,
 }
@@ -93,6 +126,8 @@ pub struct EnumVariable {
     pub name: &'static str,
     pub type_name: &'static str,
     pub items: &'static [&'static str],
+    /// What each item means, in item order.
+    pub item_descriptions: &'static [&'static str],
     pub start: i32,
     pub description: &'static str,
 }
@@ -203,18 +238,19 @@ pub struct StepFailure(pub String);
 /// What a model must provide to be served by this layer.
 pub trait Model: Sized + Send + 'static {
     const MODEL_IDENTIFIER: &'static str;
-    const INSTANTIATION_TOKEN: &'static str;
+    /// The GUID, a hash of everything the model description declares.
+    const INSTANTIATION_TOKEN: &'static std::sync::LazyLock<String>;
     /// Real variables, indexed by value reference.
-    const VARIABLES: &'static [Variable];
+    const VARIABLES: &'static Table<Variable>;
     /// Enumeration parameters, indexed by (Integer) value reference.
-    const ENUM_VARIABLES: &'static [EnumVariable];
+    const ENUM_VARIABLES: &'static Table<EnumVariable>;
     const DEFAULT_TOLERANCE: f64;
     /// Continuous states of model exchange, in state-vector order.
     const STATES: &'static [StateVariable];
     /// Event indicators of model exchange: (name, description).
     const EVENT_INDICATORS: &'static [(&'static str, &'static str)];
     /// Variant FMUs of this binary; fmi2Instantiate accepts their tokens too.
-    const VARIANTS: &'static [Variant] = &[];
+    const VARIANTS: &'static Table<Variant>;
 
     /// Builds the model from the variables' values (each already within its own limits):
     /// checks the constraints between variables and sets up the initial state at `start_time`.

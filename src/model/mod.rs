@@ -15,11 +15,15 @@ use crate::components::spool_dynamics::SpoolMode;
 use crate::components::spool_valve::SpoolValve;
 use crate::components::valves::{Ports, ValveDynamics, ValveModel};
 use crate::fmi2::state_blob::{Reader, Writer};
-use crate::fmi2::{EnumVariable, EventSink, Model, StateVariable, StepFailure, Variable, Variant};
+use crate::fmi2::{
+    EnumVariable, EventSink, Model, StateVariable, StepFailure, Table, Variable, Variant,
+};
+use std::sync::LazyLock;
 use crate::solver::{HybridSystem, Rosenbrock, Stats};
 use params::{Control, Params, Supply};
 use valve::{gather, scatter, with_member, Valve};
-use variables::{indicator, state, vr};
+use fmu_derive::Variables;
+use variables::{indicator, state};
 
 // State indices, from the state table of modelDescription/variables.txt (units there).
 /// Spool position \[m\] and velocity [m/s].
@@ -52,36 +56,100 @@ pub const JACOBIAN_LANES: usize = 12;
 const EVENT_LOOKAHEAD_S: f64 = 1e-9;
 
 /// Input values at one instant (on f64, or on dual numbers moving with input seeds).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Variables)]
 pub struct Inputs<T = f64> {
     /// Valve command \[1\].
+    #[variable(vr = 0, name = "u", causality = input, unit = "1", start = 0.5, min = -1.0, max = 1.0,
+        description = "valve command; +1 fully opens P->A and B->T (extending), -1 fully opens P->B and A->T")]
     pub u: T,
     /// External force, positive pushing the rod in \[N\].
+    #[variable(vr = 1, name = "F_ext", causality = input, unit = "N", start = 1000.0,
+        description = "external force on the rod; positive pushes the rod in (opposes extension), F_L of seed 000 eq. 2.1d")]
     pub f_ext: T,
     /// Supply and tank pressure \[Pa\].
+    #[variable(vr = 2, name = "p_S", causality = input, unit = "Pa", start = 21e6, min = 0.0, exclusive_min, max = 1e9,
+        description = "supply pressure at port P (absolute)")]
     pub p_s: T,
+    #[variable(vr = 3, name = "p_T", causality = input, unit = "Pa", start = 1e5, min = 0.0, exclusive_min, max = 1e9,
+        description = "tank pressure at port T (absolute)")]
     pub p_t: T,
     /// Position demand \[m\].
+    #[variable(vr = 42, name = "y_ref", causality = input, unit = "m", start = 0.1,
+        description = "position demand of the controller (control.mode pid_feedforward or pi_spool); ignored in open_loop")]
     pub y_ref: T,
     /// Imposed rod position \[m\] and velocity [m/s] (motion_input causality).
+    #[variable(vr = 72, name = "y_in", causality = input, unit = "m", start = 0.1,
+        description = "motion_input: rod position imposed by the external model (clamped to 0 ... cylinder.stroke)")]
     pub y_in: T,
+    #[variable(vr = 73, name = "v_in", causality = input, unit = "m/s", start = 0.0,
+        description = "motion_input: rod velocity imposed by the external model; also the rate of y_in within a step unless its own derivative is given")]
     pub v_in: T,
 }
 
-impl Inputs {
-    /// The inputs from their values by value reference.
-    fn from_vr(g: impl Fn(usize) -> f64) -> Self {
-        Inputs {
-            u: g(vr::U),
-            f_ext: g(vr::F_EXT),
-            p_s: g(vr::P_S),
-            p_t: g(vr::P_T),
-            y_ref: g(vr::Y_REF),
-            y_in: g(vr::Y_IN),
-            v_in: g(vr::V_IN),
-        }
-    }
+/// The outputs at one instant, written by value reference (on f64, or on dual numbers for
+/// directional derivatives).
+#[derive(Clone, Copy, Debug, Variables)]
+pub struct Outputs<T = f64> {
+    #[variable(vr = 4, name = "y", causality = output, unit = "m",
+        description = "piston position; 0 = fully retracted, cylinder.stroke = fully extended")]
+    pub y: T,
+    #[variable(vr = 5, name = "v", causality = output, unit = "m/s",
+        description = "piston velocity, positive extending")]
+    pub v: T,
+    #[variable(vr = 6, name = "p_A", causality = output, unit = "Pa",
+        description = "pressure in chamber A (cap end), absolute")]
+    pub p_a: T,
+    #[variable(vr = 7, name = "p_B", causality = output, unit = "Pa",
+        description = "pressure in chamber B (rod end), absolute")]
+    pub p_b: T,
+    #[variable(vr = 8, name = "q_A", causality = output, unit = "m3/s",
+        description = "valve flow into chamber A")]
+    pub q_a: T,
+    #[variable(vr = 9, name = "q_B", causality = output, unit = "m3/s",
+        description = "valve flow into chamber B")]
+    pub q_b: T,
+    #[variable(vr = 10, name = "x_v", causality = output, unit = "m",
+        description = "spool position; positive opens P->A and B->T")]
+    pub x_v: T,
+    #[variable(vr = 11, name = "F_f", causality = output, unit = "N",
+        description = "friction force on the piston, opposing motion (while stuck: the static friction that holds the load)")]
+    pub f_f: T,
+    #[variable(vr = 43, name = "u_valve", causality = output, unit = "1",
+        description = "valve command actually applied: u in open_loop, the controller output otherwise")]
+    pub u_valve: T,
+    #[variable(vr = 44, name = "y_d", causality = output, unit = "m",
+        description = "filtered position demand of the pid_feedforward controller (y_ref itself in pi_spool; y in open_loop)")]
+    pub y_d: T,
+    #[variable(vr = 45, name = "p_supply", causality = output, unit = "Pa",
+        description = "pressure at port P: the input p_S for ideal_source, the supply-volume pressure for the pumps")]
+    pub p_supply: T,
+    #[variable(vr = 46, name = "q_pump", causality = output, unit = "m3/s",
+        description = "flow delivered by the supply: pump flow, or the flow drawn from the ideal source")]
+    pub q_pump: T,
+    #[variable(vr = 47, name = "q_relief", causality = output, unit = "m3/s",
+        description = "flow through the relief valve to tank")]
+    pub q_relief: T,
+    #[variable(vr = 48, name = "P_hyd", causality = output, unit = "W",
+        description = "hydraulic power drawn from the supply: (p_supply - p_T) q_pump")]
+    pub p_hyd: T,
+    #[variable(vr = 70, name = "q_P", causality = output, unit = "m3/s",
+        description = "valve flow drawn from port P (through P->A and P->B)")]
+    pub q_p: T,
+    #[variable(vr = 74, name = "F_rod", causality = output, unit = "N",
+        description = "force the cylinder exerts on the load, positive pushing the rod out: p_A A_A - p_B A_B - F_f")]
+    pub f_rod: T,
+    #[variable(vr = 137, name = "i_coil_a", causality = output, unit = "A",
+        description = "coil current: coil 1 (solenoid), the torque-motor current (ehsv), solenoid a (pilot_operated); 0 for ideal_servo and proportional (no coil modelled)")]
+    pub i_coil_a: T,
+    #[variable(vr = 138, name = "i_coil_b", causality = output, unit = "A",
+        description = "coil current: coil 2 (solenoid), solenoid b (pilot_operated); 0 otherwise")]
+    pub i_coil_b: T,
+    #[variable(vr = 139, name = "x_pilot", causality = output, unit = "m",
+        description = "pilot stage: flapper displacement at the nozzles (ehsv), pilot spool position (pilot_operated); 0 otherwise")]
+    pub x_pilot: T,
+}
 
+impl Inputs {
     /// The values in value-reference order (u, F_ext, p_S, p_T, y_ref, y_in, v_in).
     fn to_array(self) -> [f64; 7] {
         [
@@ -136,12 +204,14 @@ pub struct InputTrack {
 impl InputTrack {
     /// `d` holds the rates by value reference, NaN where the master gave none.
     fn from_values(t0: f64, r: &[f64], d: &[f64]) -> Self {
-        let pick = |a: &[f64]| Inputs::from_vr(|vr| if a[vr].is_nan() { 0.0 } else { a[vr] });
+        let pick = |a: &[f64]| {
+            Inputs::gather(a).zip(&Inputs::default(), |v, _| if v.is_nan() { 0.0 } else { v })
+        };
         InputTrack {
             t0,
             value: pick(r),
             rate: pick(d),
-            y_follows_v: d[vr::Y_IN].is_nan(),
+            y_follows_v: Inputs::gather(d).y_in.is_nan(),
         }
     }
 
@@ -313,7 +383,7 @@ impl Dynamics {
     /// The algebraic quantities at inputs `i` and state `x`, on any [`Real`].
     fn point_t<T: Real>(&self, i: Inputs<T>, x: &[T; N_STATES]) -> Point<T> {
         let p = &self.p;
-        let (y, v) = if p.motion_input {
+        let (y, v) = if p.motion_input() {
             // An imposed motion beyond a stop is held there: the stop takes the velocity.
             let stroke = p.piston.stroke;
             let at_stop = (i.y_in <= 0.0 && i.v_in < 0.0) || (i.y_in >= stroke && i.v_in > 0.0);
@@ -386,7 +456,7 @@ impl Dynamics {
     /// Friction force \[N\] at a point: the piston's mode decides (stuck, stop, sliding); an
     /// imposed motion slides in the direction of its velocity.
     fn friction<T: Real>(&self, pt: &Point<T>) -> T {
-        if self.p.motion_input {
+        if self.p.motion_input() {
             let fr = &self.p.piston.friction;
             if pt.v == 0.0 {
                 // Imposed rest: static friction takes the hydraulic force up to F_s.
@@ -420,7 +490,7 @@ impl Dynamics {
     /// rates, no imposed motion in progress, no switching PWM drive (its edges are events of
     /// the time).
     fn autonomous(&self) -> bool {
-        let pwm = matches!(&self.valve, Valve::PilotOperated(v) if !v.drive_a.averaged);
+        let pwm = matches!(&self.valve, Valve::PilotOperated(v) if !v.drive_a.averaged());
         !self.inputs.moving() && !pwm
     }
 
@@ -434,7 +504,7 @@ impl Dynamics {
     fn moving_states(&self) -> [bool; N_STATES] {
         let pump = self.p.supply != Supply::IdealSource;
         let ctrl = self.p.control;
-        let own_motion = !self.p.motion_input;
+        let own_motion = !self.p.motion_input();
         let pid = ctrl == Control::PidFeedforward;
         // The valve's slots (the main spool's included) are set below.
         let mut active = [false; N_STATES];
@@ -515,7 +585,7 @@ impl Dynamics {
         dx[S_A] = Fluid::log_volume_rate(v_a, pt.q_a - pt.v * p.a_a - q_leak);
         dx[S_B] = Fluid::log_volume_rate(v_b, pt.q_b + pt.v * p.a_b + q_leak);
         // Piston, eq. 2.1d with friction and stops; or the motion the master imposes.
-        (dx[Y], dx[V]) = if p.motion_input {
+        (dx[Y], dx[V]) = if p.motion_input() {
             (zero, zero)
         } else {
             let (dy, dv, _) = p.piston.motion(self.piston_mode, x[V], pt.f_app);
@@ -587,7 +657,7 @@ impl Dynamics {
                     g(v / self.p.spool.x_max)
                 });
         });
-        if self.p.motion_input {
+        if self.p.motion_input() {
             return;
         }
         let f_app = pt.f_app;
@@ -634,7 +704,7 @@ impl Dynamics {
         // position, inputs) is the one before them.
         let f_app = pt.f_app;
         let (mut y, mut v) = (x[Y], x[V]);
-        if !self.p.motion_input {
+        if !self.p.motion_input() {
             self.piston_mode = self
                 .p
                 .piston
@@ -831,7 +901,7 @@ impl Dynamics {
                 k += 1;
             });
         });
-        if !p.motion_input {
+        if !p.motion_input() {
             let piston = &p.piston;
             let f_scale = self.pressure_scale() * p.a_a;
             let v_scale = self.velocity_scale();
@@ -980,28 +1050,8 @@ impl ServoCylinder {
         let sys = &self.sys;
         let f_f = sys.friction(pt);
         let (q_pump, q_relief) = sys.supply_flows(x, pt);
-        r[vr::Y] = pt.y;
-        r[vr::V] = pt.v;
-        r[vr::P_A] = pt.p_a;
-        r[vr::P_B] = pt.p_b;
-        r[vr::Q_A] = pt.q_a;
-        r[vr::Q_B] = pt.q_b;
-        r[vr::X_V] = x[X_V];
-        r[vr::F_F] = f_f;
-        r[vr::F_ROD] = pt.p_a * sys.p.a_a - pt.p_b * sys.p.a_b - f_f;
-        r[vr::U_VALVE] = pt.u;
-        r[vr::Y_D] = match sys.p.control {
-            Control::OpenLoop => pt.y,
-            Control::PidFeedforward => x[Y_D],
-            Control::PiSpool => pt.i.y_ref,
-        };
-        r[vr::P_SUPPLY] = pt.p_sup;
-        r[vr::Q_PUMP] = q_pump;
-        r[vr::Q_RELIEF] = q_relief;
-        r[vr::P_HYD] = (pt.p_sup - pt.i.p_t) * q_pump;
-        r[vr::Q_P] = pt.q_p;
         let zero = T::cst(0.0);
-        (r[vr::I_COIL_A], r[vr::I_COIL_B], r[vr::X_PILOT]) = match &sys.valve {
+        let (i_coil_a, i_coil_b, x_pilot) = match &sys.valve {
             Valve::IdealServo | Valve::Proportional(_) => (zero, zero, zero),
             Valve::Solenoid(_) => (x[state::SOLENOID_I_1], x[state::SOLENOID_I_2], zero),
             Valve::Ehsv(v) => (v.current(pt.u), zero, v.flapper(x[state::EHSV_THETA])),
@@ -1010,6 +1060,32 @@ impl ServoCylinder {
                 (i_a, i_b, x[state::PILOT_X_P])
             }
         };
+        Outputs {
+            y: pt.y,
+            v: pt.v,
+            p_a: pt.p_a,
+            p_b: pt.p_b,
+            q_a: pt.q_a,
+            q_b: pt.q_b,
+            x_v: x[X_V],
+            f_f,
+            f_rod: pt.p_a * sys.p.a_a - pt.p_b * sys.p.a_b - f_f,
+            u_valve: pt.u,
+            y_d: match sys.p.control {
+                Control::OpenLoop => pt.y,
+                Control::PidFeedforward => x[Y_D],
+                Control::PiSpool => pt.i.y_ref,
+            },
+            p_supply: pt.p_sup,
+            q_pump,
+            q_relief,
+            p_hyd: (pt.p_sup - pt.i.p_t) * q_pump,
+            q_p: pt.q_p,
+            i_coil_a,
+            i_coil_b,
+            x_pilot,
+        }
+        .scatter(r);
         let active = sys.active();
         for (k, s) in variables::STATES.iter().enumerate() {
             let d = if active[k] { dx[k] } else { zero };
@@ -1050,13 +1126,13 @@ impl ServoCylinder {
 
 impl Model for ServoCylinder {
     const MODEL_IDENTIFIER: &'static str = variables::MODEL_IDENTIFIER;
-    const INSTANTIATION_TOKEN: &'static str = variables::INSTANTIATION_TOKEN;
-    const VARIABLES: &'static [Variable] = variables::VARIABLES;
-    const ENUM_VARIABLES: &'static [EnumVariable] = variables::ENUM_VARIABLES;
+    const INSTANTIATION_TOKEN: &'static LazyLock<String> = &variables::INSTANTIATION_TOKEN;
+    const VARIABLES: &'static Table<Variable> = &variables::VARIABLES;
+    const ENUM_VARIABLES: &'static Table<EnumVariable> = &variables::ENUM_VARIABLES;
     const DEFAULT_TOLERANCE: f64 = variables::DEFAULT_TOLERANCE;
     const STATES: &'static [StateVariable] = variables::STATES;
     const EVENT_INDICATORS: &'static [(&'static str, &'static str)] = variables::EVENT_INDICATORS;
-    const VARIANTS: &'static [Variant] = variables::VARIANTS;
+    const VARIANTS: &'static Table<Variant> = &variables::VARIANTS;
 
     fn initialize(
         reals: &[f64],
@@ -1086,14 +1162,14 @@ impl Model for ServoCylinder {
             roots: std::array::from_fn(|_| Cell::new((u64::MAX, (f64::NAN, f64::NAN)))), // no s has these bits
             scales: Cell::new((u64::MAX, [f64::NAN; N_STATES])), // nor a pressure level
             knee: p.fluid.knee(),
-            piston_mode: if p.motion_input {
+            piston_mode: if p.motion_input() {
                 PistonMode::SlidingPos
             } else {
                 p.piston.initial_mode(p.y_start, 0.0)
             },
         };
         sys.moving = sys.moving_states();
-        if p.motion_input {
+        if p.motion_input() {
             (x[Y], x[V]) = imposed(&sys, &x);
         }
         if let Valve::PilotOperated(v) = &mut sys.valve {
@@ -1140,7 +1216,7 @@ impl Model for ServoCylinder {
 
     fn set_inputs(&mut self, reals: &[f64], input_rates: &[f64]) {
         self.sys.inputs = InputTrack::from_values(self.t, reals, input_rates);
-        if self.sys.p.motion_input {
+        if self.sys.p.motion_input() {
             let pt = self.sys.point(self.t, &self.x);
             (self.x[Y], self.x[V]) = (pt.y, pt.v);
         }
@@ -1168,7 +1244,7 @@ impl Model for ServoCylinder {
             .solver
             .integrate(&mut self.sys, &mut self.t, &mut self.x, t_end, &mut event)
             .map_err(|f| StepFailure(f.message));
-        if self.sys.p.motion_input {
+        if self.sys.p.motion_input() {
             // Keep the piston states equal to the imposed motion (for outputs and FMU state).
             let pt = self.sys.point(self.t, &self.x);
             (self.x[Y], self.x[V]) = (pt.y, pt.v);
@@ -1203,7 +1279,7 @@ impl Model for ServoCylinder {
     fn set_continuous_states(&mut self, x: &[f64]) {
         self.x.copy_from_slice(x);
         self.rest = None;
-        if self.sys.p.motion_input {
+        if self.sys.p.motion_input() {
             // The piston follows the imposed motion whatever the master integrated.
             let pt = self.sys.point(self.t, &self.x);
             (self.x[Y], self.x[V]) = (pt.y, pt.v);
@@ -1215,7 +1291,7 @@ impl Model for ServoCylinder {
     }
 
     fn directional_derivative(&self, dx_states: &[f64], d_reals: &[f64], out: &mut [f64]) {
-        self.tangent(dx_states, &Inputs::from_vr(|vr| d_reals[vr]), out);
+        self.tangent(dx_states, &Inputs::gather(d_reals), out);
     }
 
     fn event_indicators(&self, z: &mut [f64]) {

@@ -12,8 +12,11 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use servo_cylinder::fmi2::{Causality, Model};
-use servo_cylinder::model::variables::MODEL_DESCRIPTION_XML;
-use servo_cylinder::model::variables::{self, controlmode, supplymodel, vr, vr_enum};
+use fmi_schema::fmi2::Fmi2ModelDescription;
+use servo_cylinder::fmi2::declare::Enumeration;
+use servo_cylinder::fmi2::description::to_xml;
+use servo_cylinder::model::params::{Control, Supply};
+use servo_cylinder::model::variables::{self, enum_vr, real_vr};
 use servo_cylinder::ExportedModel;
 
 use scenario::Scenario;
@@ -46,6 +49,8 @@ usage:
   cargo fmu show NAME             print a shipped scenario's TOML (a start for your own file)
   cargo fmu doc [--out FILE]      write the FMU's documentation/index.html (default: stdout)
   cargo fmu --variables-md        print the README's variable table
+  cargo fmu model-description     write each FMU's modelDescription.xml into modelDescription/
+                                  (the checked-in copies a test compares with the declarations)
 
 run options:
   --out-dir DIR                   where NAME.csv and NAME.png go (default: target/fmu)
@@ -86,13 +91,9 @@ fn package(release_dir: &Path, fmu_dir: &Path) -> Result<Vec<PathBuf>, String> {
     let binary = std::fs::read(&so)
         .map_err(|e| format!("cannot read {}: {e} (build with --release)", so.display()))?;
     std::fs::create_dir_all(fmu_dir).map_err(|e| e.to_string())?;
-    let fmus = std::iter::once((variables::MODEL_IDENTIFIER, MODEL_DESCRIPTION_XML)).chain(
-        ExportedModel::VARIANTS
-            .iter()
-            .map(|v| (v.model_name, v.model_description)),
-    );
     let mut paths = Vec::new();
-    for (name, xml) in fmus {
+    for (name, md) in model_descriptions()? {
+        let xml = to_xml(&md)?;
         let path = fmu_dir.join(format!("{name}.fmu"));
         let file = std::fs::File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?;
         let mut zip = zip::ZipWriter::new(file);
@@ -109,7 +110,7 @@ fn package(release_dir: &Path, fmu_dir: &Path) -> Result<Vec<PathBuf>, String> {
             &binary,
         )?;
         // FMI 2.0 §2.3: documentation/index.html is the entry point.
-        add("documentation/index.html", doc::index_html(xml).as_bytes())?;
+        add("documentation/index.html", doc::index_html(&md).as_bytes())?;
         add("documentation/model.md", doc::MODEL_MD.as_bytes())?;
         add(
             "documentation/parameterisation.md",
@@ -119,6 +120,28 @@ fn package(release_dir: &Path, fmu_dir: &Path) -> Result<Vec<PathBuf>, String> {
         paths.push(path);
     }
     Ok(paths)
+}
+
+/// The model descriptions of the full FMU and of each variant, built from the declarations.
+fn model_descriptions() -> Result<Vec<(&'static str, Fmi2ModelDescription)>, String> {
+    let full = std::iter::once((variables::MODEL_NAME, variables::model_description(None)));
+    let variants = ExportedModel::VARIANTS
+        .iter()
+        .map(|v| (v.model_name, variables::model_description(Some(&v.decl))));
+    full.chain(variants)
+        .map(|(name, md)| md.map(|md| (name, md)))
+        .collect()
+}
+
+/// Writes each FMU's modelDescription.xml into `dir` (the checked-in copies under
+/// modelDescription/, which a test compares with the declarations).
+fn write_model_descriptions(dir: &Path) -> Result<(), String> {
+    for (name, md) in model_descriptions()? {
+        let path = dir.join(format!("{name}.xml"));
+        std::fs::write(&path, to_xml(&md)?).map_err(|e| format!("{}: {e}", path.display()))?;
+        say!("model description: {}", path.display());
+    }
+    Ok(())
 }
 
 /// What `run` was asked for.
@@ -234,19 +257,21 @@ fn file_stem(name: &str) -> String {
 }
 
 fn plot_spec(s: &Scenario) -> plot::Spec {
-    let enum_value = |vr_: usize| {
+    let enum_value = |name: &str| {
+        let vr_ = enum_vr(name).expect("a declared enumeration");
         s.integers
             .iter()
-            .find(|(v, _)| *v as usize == vr_)
+            .find(|(v, _)| *v == vr_)
             .map(|x| x.1)
-            .unwrap_or(ExportedModel::ENUM_VARIABLES[vr_].start)
+            .unwrap_or(ExportedModel::ENUM_VARIABLES[vr_ as usize].start)
     };
+    let x_max_vr = real_vr("valve.x_max").expect("a declared parameter");
     let x_max = s
         .reals
         .iter()
-        .find(|(v, _)| *v as usize == vr::VALVE_X_MAX)
+        .find(|(v, _)| *v == x_max_vr)
         .map(|x| x.1)
-        .unwrap_or(ExportedModel::VARIABLES[vr::VALVE_X_MAX].start);
+        .unwrap_or(ExportedModel::VARIABLES[x_max_vr as usize].start);
     let mut title = format!("{} — {}", variables::MODEL_IDENTIFIER, s.name);
     if !s.description.is_empty() {
         title.push_str(": ");
@@ -257,8 +282,8 @@ fn plot_spec(s: &Scenario) -> plot::Spec {
     }
     plot::Spec {
         title,
-        show_y_d: enum_value(vr_enum::CONTROL_MODE) == controlmode::PID_FEEDFORWARD,
-        show_pump: enum_value(vr_enum::SUPPLY_MODEL) != supplymodel::IDEAL_SOURCE,
+        show_y_d: enum_value("control.mode") == Control::PidFeedforward.index(),
+        show_pump: enum_value("supply.model") != Supply::IdealSource.index(),
         x_max,
     }
 }
@@ -349,8 +374,8 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.iter().any(|a| a == "--variables-md") {
         put(&servo_cylinder::fmi2::variables_markdown(
-            ExportedModel::VARIABLES,
-            ExportedModel::ENUM_VARIABLES,
+            &ExportedModel::VARIABLES,
+            &ExportedModel::ENUM_VARIABLES,
         ));
         return;
     }
@@ -376,8 +401,18 @@ fn main() {
             Some(n) => show(n),
             None => Err("show: which scenario?".into()),
         },
+        "model-description" => {
+            let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("modelDescription");
+            write_model_descriptions(&dir)
+        }
         "doc" => {
-            let html = doc::index_html(MODEL_DESCRIPTION_XML);
+            let html = match variables::model_description(None) {
+                Ok(md) => doc::index_html(&md),
+                Err(e) => {
+                    eprintln!("servo-fmu: {e}");
+                    std::process::exit(1);
+                }
+            };
             match (args.get(1).map(String::as_str), args.get(2)) {
                 (Some("--out"), Some(f)) => std::fs::write(f, html)
                     .map_err(|e| format!("{f}: {e}"))

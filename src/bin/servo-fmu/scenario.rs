@@ -185,9 +185,9 @@ pub fn default_experiment() -> Scenario {
     Scenario {
         name: "default".into(),
         description: "the DefaultExperiment of modelDescription.xml: start values only".into(),
-        start_time: variables::DEFAULT_START_TIME,
-        stop_time: variables::DEFAULT_STOP_TIME,
-        output_interval: variables::DEFAULT_STEP_SIZE,
+        start_time: variables::DEFAULT_EXPERIMENT.start_time,
+        stop_time: variables::DEFAULT_EXPERIMENT.stop_time,
+        output_interval: variables::DEFAULT_EXPERIMENT.step_size,
         tolerance: variables::DEFAULT_TOLERANCE,
         reals: vec![],
         integers: vec![],
@@ -407,7 +407,7 @@ pub fn from_tree(
     let span = stop_time - start_time;
     let output_interval = number(
         "output_interval",
-        Some(variables::DEFAULT_STEP_SIZE.min(span)),
+        Some(variables::DEFAULT_EXPERIMENT.step_size.min(span)),
     )?;
     if !(output_interval > 0.0 && output_interval <= span) {
         return Err(err(

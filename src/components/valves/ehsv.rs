@@ -36,6 +36,8 @@
 //! at rated current on an unloaded actuator), ±0.5 mm stops, jet angle 69°, damping length
 //! 10 mm.
 
+use fmu_derive::Variables;
+use crate::components::chamber::Fluid;
 use super::solenoid_valve::sqrt_cusp;
 use super::{bisect, stop_events, stop_settle, Ports, ValveDynamics, ValveModel};
 use crate::ad::Real;
@@ -53,21 +55,34 @@ pub const X_B: usize = 6;
 pub const V_B: usize = 7;
 
 /// Torque motor and armature/flapper (3.1, 3.5).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Variables)]
 pub struct TorqueMotor {
     /// Torque constant K_i [N·m/A].
+    #[variable(vr = 161, name = "valve.ehsv.K_i", unit = "N.m/A", start = 2.0, min = 0.0, exclusive_min, max = 1e6,
+        description = "ehsv: torque constant of the torque motor (seed 001 eq. 3.1)")]
     pub k_i: f64,
     /// Magnetic (negative) stiffness K_m [N·m/rad].
+    #[variable(vr = 162, name = "valve.ehsv.K_m", unit = "N.m/rad", start = 2.0, min = 0.0, max = 1e6,
+        description = "ehsv: magnetic (negative) stiffness of the torque motor (below valve.ehsv.K_a)")]
     pub k_m: f64,
     /// Flexure-tube stiffness K_a [N·m/rad].
+    #[variable(vr = 163, name = "valve.ehsv.K_a", unit = "N.m/rad", start = 4.0, min = 0.0, exclusive_min, max = 1e6,
+        description = "ehsv: flexure-tube stiffness")]
     pub k_a: f64,
     /// Armature-flapper inertia J_a [kg·m²].
+    #[variable(vr = 164, name = "valve.ehsv.J_a", unit = "kg.m2", start = 4e-7, min = 0.0, exclusive_min, max = 1.0,
+        description = "ehsv: armature-flapper inertia")]
     pub j_a: f64,
     /// Armature damping B_a [N·m·s/rad].
+    #[variable(vr = 165, name = "valve.ehsv.B_a", unit = "N.m.s/rad", start = 1.25e-3, min = 0.0, max = 1e3,
+        description = "ehsv: armature damping")]
     pub b_a: f64,
     /// Pivot-to-nozzle length r \[m\].
+    #[internal]
     pub r: f64,
     /// Rated current \[A\]: u = Δi / i_rated.
+    #[variable(vr = 160, name = "valve.ehsv.i_rated", unit = "A", start = 3e-3, min = 0.0, exclusive_min, max = 100.0,
+        description = "ehsv: rated current; the torque-motor current is u * i_rated")]
     pub i_rated: f64,
 }
 
@@ -92,35 +107,53 @@ pub struct Pilot {
 }
 
 /// One boost spool (both are alike).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Variables)]
 pub struct BoostSpool {
     /// End area a_s \[m²\].
+    #[internal]
     pub a_s: f64,
     /// Mass m_s \[kg\].
+    #[variable(vr = 167, name = "valve.ehsv.m_s", unit = "kg", start = 5e-3, min = 0.0, exclusive_min, max = 100.0,
+        description = "ehsv: mass of each spool")]
     pub m_s: f64,
     /// Each of the two centring springs k_s [N/m].
+    #[variable(vr = 166, name = "valve.ehsv.k_s", unit = "N/m", start = 50e3, min = 0.0, exclusive_min, max = 1e9,
+        description = "ehsv: each spool's centring spring (2 k_s per spool, seed 001 eq. 3.9)")]
     pub k_s: f64,
     /// Viscous damping B_s [N·s/m].
+    #[variable(vr = 168, name = "valve.ehsv.b_s", unit = "N.s/m", start = 20.0, min = 0.0, max = 1e9,
+        description = "ehsv: viscous damping of each spool")]
     pub b_s: f64,
     /// Stop \[m\].
+    #[variable(vr = 169, name = "valve.ehsv.x_max", unit = "m", start = 5e-4, min = 0.0, exclusive_min, max = 0.1,
+        description = "ehsv: stop of each spool")]
     pub x_max: f64,
     /// Jet angle θ_f \[rad\].
+    #[internal]
     pub jet_angle: f64,
     /// Velocity coefficient C_v = C_q/C_c \[1\].
+    #[internal]
     pub c_vel: f64,
     /// Damping length L_s \[m\] (positive: stabilising).
+    #[internal]
     pub l_s: f64,
 }
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Variables)]
 pub struct Ehsv {
+    #[nested]
     pub motor: TorqueMotor,
+    #[internal]
     pub pilot: Pilot,
+    #[nested]
     pub spool: BoostSpool,
     /// Metering edges of both spools: w_a is each spool's width; the laps and c_r apply to
     /// both (w_b is not used).
+    #[variable(vr = 170, name = "valve.ehsv.w", unit = "m", start = 6e-3, min = 0.0, exclusive_min, max = 10.0, targets(w_a, w_b),
+        description = "ehsv: port width of each spool's edges")]
     pub stage: SpoolValve,
     /// Stop modes of spool A and spool B.
+    #[internal]
     pub mode: (SpoolMode, SpoolMode),
 }
 
@@ -129,19 +162,19 @@ impl Default for Ehsv {
         let orifice = Orifice {
             cd: 0.61,
             lambda_crit: 100.0,
-            rho: 870.0,
-            nu: 4.6e-5,
+            rho: Fluid::RHO_START,
+            nu: Fluid::NU_START,
         };
         let (d_n, x_f0) = (0.5e-3, 40e-6);
         Ehsv {
             motor: TorqueMotor {
-                k_i: 2.0,
-                k_m: 2.0,
-                k_a: 4.0,
-                j_a: 4e-7,
-                b_a: 1.25e-3,
+                k_i: TorqueMotor::K_I_START,
+                k_m: TorqueMotor::K_M_START,
+                k_a: TorqueMotor::K_A_START,
+                j_a: TorqueMotor::J_A_START,
+                b_a: TorqueMotor::B_A_START,
                 r: 0.01,
-                i_rated: 3e-3,
+                i_rated: TorqueMotor::I_RATED_START,
             },
             pilot: Pilot {
                 d_n,
@@ -151,21 +184,21 @@ impl Default for Ehsv {
                 p_c: 0.0,
                 v_a: 0.5e-6,
                 v_b: 0.5e-6,
-                beta: 1e9,
+                beta: Fluid::BETA_START,
             },
             spool: BoostSpool {
                 a_s: std::f64::consts::PI * 0.25 * 5e-3 * 5e-3,
-                m_s: 5e-3,
-                k_s: 50e3,
-                b_s: 20.0,
-                x_max: 0.5e-3,
+                m_s: BoostSpool::M_S_START,
+                k_s: BoostSpool::K_S_START,
+                b_s: BoostSpool::B_S_START,
+                x_max: BoostSpool::X_MAX_START,
                 jet_angle: 69f64.to_radians(),
                 c_vel: 0.98,
                 l_s: 0.01,
             },
             stage: SpoolValve {
-                w_a: 6e-3,
-                w_b: 6e-3,
+                w_a: Self::W_START,
+                w_b: Self::W_START,
                 overlap_pa: 0.0,
                 overlap_at: 0.0,
                 overlap_pb: 0.0,

@@ -8,30 +8,39 @@
 //! servovalve has a negligible deadband: `deadband = 0` is the critical-centre valve.
 //!
 //! Seed 000 proposes no compensation; amplifier cards of proportional valves offer a
-//! "deadband jump" (the command is shifted past the overlap): with `compensation` the spool
+//! "deadband jump" (the command is shifted past the overlap): with `u_eps > 0` the spool
 //! reference is sign(u)·(d + (1 − d)|u|)·x_max, made continuous through a small linear band
 //! |u| < u_ε around zero so a closed loop does not chatter on the jump.
 
+use fmu_derive::Variables;
 use super::{main_stage_flows, Ports, ValveDynamics, ValveModel};
 use crate::ad::Real;
 use crate::components::spool_dynamics::{SpoolDynamics, SpoolMode};
 use crate::components::spool_valve::{PortFlows, SpoolValve};
 
 /// A four-edge main stage behind a second-order position-controlled spool.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default, Variables)]
 pub struct ProportionalValve {
     /// Edge geometry; its four overlaps are set from `deadband` by [`Self::new`].
+    #[internal]
     pub stage: SpoolValve,
+    #[internal]
     pub spool: SpoolDynamics,
     /// Deadband as a fraction of the full command \[1\] (seed 000: 0.10–0.15; 0 = servovalve).
+    #[variable(vr = 146, name = "valve.proportional.deadband", unit = "1", start = 0.12, min = 0.0, max = 0.99,
+        description = "proportional: deadband as a fraction of the full command (seed 000 section 2.3: 10 to 15 %); all four edges overlap by deadband * valve.x_max")]
     pub deadband: f64,
-    /// Half-width u_ε of the continuous band of the deadband jump \[1\]; None = no compensation.
-    pub compensation: Option<f64>,
+    /// Half-width u_ε of the continuous band of the deadband jump \[1\]; 0 = no compensation.
+    #[variable(vr = 147, name = "valve.proportional.u_eps", unit = "1", start = 0.0, min = 0.0, max = 1.0,
+        description = "proportional: half-width of the linear band of the deadband jump (the command is shifted past the overlap beyond it); 0 = no compensation")]
+    pub u_eps: f64,
+    #[internal]
     pub mode: SpoolMode,
 }
 
 impl ProportionalValve {
-    /// The valve with all four edges overlapped by deadband·x_max.
+    /// The valve with all four edges overlapped by deadband·x_max, and the deadband jump with
+    /// the band half-width `compensation` if given.
     pub fn new(
         stage: SpoolValve,
         spool: SpoolDynamics,
@@ -49,7 +58,7 @@ impl ProportionalValve {
             },
             spool,
             deadband,
-            compensation,
+            u_eps: compensation.unwrap_or(0.0),
             mode: SpoolMode::Free,
         }
     }
@@ -57,7 +66,7 @@ impl ProportionalValve {
     /// Spool reference \[m\] for the command `u` \[1\], after the optional deadband jump.
     pub fn reference<T: Real>(&self, u: T) -> T {
         let u = u.clamp(-1.0, 1.0);
-        let shaped = match self.compensation {
+        let shaped = match (self.u_eps > 0.0).then_some(self.u_eps) {
             None => u,
             Some(eps) => {
                 if u.abs() >= eps {

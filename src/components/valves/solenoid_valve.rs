@@ -18,6 +18,8 @@
 //! that seed-models.md §2 C13 calls usual; damping lengths of opposite sign and equal size, so
 //! (2.7c) holds and the transient flow force cancels at equal drops.
 
+use fmu_derive::Variables;
+use crate::components::chamber::Fluid;
 use super::{bisect, main_stage_flows, stop_events, stop_settle, Ports, ValveDynamics, ValveModel};
 use crate::ad::Real;
 use crate::components::orifice::Orifice;
@@ -28,17 +30,27 @@ use crate::components::spool_valve::{PortFlows, SpoolValve};
 pub const MU_0: f64 = 4e-7 * std::f64::consts::PI;
 
 /// One solenoid of the pair (both are alike) and its coil.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Variables)]
 pub struct Solenoid {
     /// Coil turns N \[1\].
+    #[variable(vr = 150, name = "valve.solenoid.N", unit = "1", start = 1500.0, min = 0.0, exclusive_min, max = 1e6,
+        description = "solenoid: coil turns")]
     pub turns: f64,
     /// Air-gap area A_a \[m²\].
+    #[variable(vr = 151, name = "valve.solenoid.A", unit = "m2", start = 1.5e-4, min = 0.0, exclusive_min, max = 1.0,
+        description = "solenoid: air-gap (pole) area")]
     pub area: f64,
     /// Gap at the centred armature g0 \[m\].
+    #[variable(vr = 152, name = "valve.solenoid.g0", unit = "m", start = 3e-3, min = 0.0, exclusive_min, max = 0.1,
+        description = "solenoid: air gap at the centred armature (above valve.solenoid.x_max)")]
     pub g0: f64,
     /// Coil resistance R \[Ω\].
+    #[variable(vr = 148, name = "valve.solenoid.R", unit = "Ohm", start = 24.0, min = 0.0, exclusive_min, max = 1e6,
+        description = "solenoid: coil resistance (each coil)")]
     pub r_coil: f64,
     /// Coil inductance L \[H\].
+    #[variable(vr = 149, name = "valve.solenoid.L", unit = "H", start = 0.14, min = 0.0, exclusive_min, max = 1e3,
+        description = "solenoid: coil inductance, constant (seed 000 eq. 2.13a)")]
     pub l_coil: f64,
 }
 
@@ -76,11 +88,9 @@ impl Solenoid {
 /// How the amplifier drives the two coils from the command u ∈ [−1, 1].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Drive {
-    /// Both coils biased (Fig. 2.6a): V1,2 = V_bias ± u·V_max, currents I ± i (2.11).
-    BiSolenoid {
-        /// \[V\]
-        v_bias: f64,
-    },
+    /// Both coils biased (Fig. 2.6a): V1,2 = V_bias ± u·V_max, currents I ± i (2.11), with
+    /// the valve's `v_bias`.
+    BiSolenoid,
     /// One solenoid at a time (seed 000 end of §2.3, no bias heating): V1 = max(u, 0)·V_max,
     /// V2 = max(−u, 0)·V_max.
     SingleActive,
@@ -102,22 +112,42 @@ pub struct FlowForce {
     pub l_bt: f64,
 }
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Variables)]
 pub struct SolenoidValve {
+    #[variable(vr = 159, name = "valve.solenoid.w", unit = "m", start = 4e-3, min = 0.0, exclusive_min, max = 10.0, targets(w_a, w_b),
+        description = "solenoid: port width of all four edges")]
     pub stage: SpoolValve,
+    #[nested]
     pub solenoid: Solenoid,
+    #[internal]
     pub drive: Drive,
+    /// Bias voltage on both coils of the bi-solenoid drive \[V\].
+    #[variable(vr = 154, name = "valve.solenoid.V_bias", unit = "V", start = 12.0, min = 0.0, max = 1e4,
+        description = "solenoid: bias voltage on both coils (seed 000 Fig. 2.6a)")]
+    pub v_bias: f64,
     /// Amplifier voltage at full command \[V\].
+    #[variable(vr = 153, name = "valve.solenoid.V_max", unit = "V", start = 12.0, min = 0.0, exclusive_min, max = 1e4,
+        description = "solenoid: amplifier voltage swing at full command, V_1,2 = V_bias +- u V_max")]
     pub v_max: f64,
     /// Spool and armature mass m_a \[kg\].
+    #[variable(vr = 155, name = "valve.solenoid.m", unit = "kg", start = 0.05, min = 0.0, exclusive_min, max = 100.0,
+        description = "solenoid: spool and armature mass")]
     pub mass: f64,
     /// Both centring springs together k_s [N/m].
+    #[variable(vr = 156, name = "valve.solenoid.k_s", unit = "N/m", start = 20e3, min = 0.0, exclusive_min, max = 1e9,
+        description = "solenoid: both centring springs together")]
     pub k_s: f64,
     /// Viscous damping [N·s/m].
+    #[variable(vr = 157, name = "valve.solenoid.b", unit = "N.s/m", start = 40.0, min = 0.0, max = 1e9,
+        description = "solenoid: viscous damping of the spool")]
     pub b: f64,
     /// Stop \[m\]; below g0 so a gap never closes.
+    #[variable(vr = 158, name = "valve.solenoid.x_max", unit = "m", start = 1e-3, min = 0.0, exclusive_min, max = 0.1,
+        description = "solenoid: spool stop (below valve.solenoid.g0)")]
     pub x_max: f64,
+    #[internal]
     pub flow_force: FlowForce,
+    #[internal]
     pub mode: SpoolMode,
 }
 
@@ -135,8 +165,8 @@ impl Default for SolenoidValve {
     fn default() -> Self {
         SolenoidValve {
             stage: SpoolValve {
-                w_a: 4e-3,
-                w_b: 4e-3,
+                w_a: Self::W_START,
+                w_b: Self::W_START,
                 overlap_pa: 0.0,
                 overlap_at: 0.0,
                 overlap_pb: 0.0,
@@ -145,23 +175,24 @@ impl Default for SolenoidValve {
                 orifice: Orifice {
                     cd: 0.60,
                     lambda_crit: 100.0,
-                    rho: 870.0,
-                    nu: 4.6e-5,
+                    rho: Fluid::RHO_START,
+                    nu: Fluid::NU_START,
                 },
             },
             solenoid: Solenoid {
-                turns: 1500.0,
-                area: 1.5e-4,
-                g0: 3e-3,
-                r_coil: 24.0,
-                l_coil: 0.14,
+                turns: Solenoid::N_START,
+                area: Solenoid::A_START,
+                g0: Solenoid::G0_START,
+                r_coil: Solenoid::R_START,
+                l_coil: Solenoid::L_START,
             },
-            drive: Drive::BiSolenoid { v_bias: 12.0 },
-            v_max: 12.0,
-            mass: 0.05,
-            k_s: 20e3,
-            b: 40.0,
-            x_max: 1e-3,
+            drive: Drive::BiSolenoid,
+            v_bias: Self::V_BIAS_START,
+            v_max: Self::V_MAX_START,
+            mass: Self::M_START,
+            k_s: Self::K_S_START,
+            b: Self::B_START,
+            x_max: Self::X_MAX_START,
             flow_force: FlowForce {
                 c_vel: 0.98,
                 jet_angle: 69f64.to_radians(),
@@ -181,7 +212,8 @@ impl SolenoidValve {
         let u = u.clamp(-1.0, 1.0);
         let zero = T::cst(0.0);
         match self.drive {
-            Drive::BiSolenoid { v_bias } => {
+            Drive::BiSolenoid => {
+                let v_bias = self.v_bias;
                 (u * self.v_max + v_bias, T::cst(v_bias) - u * self.v_max)
             }
             Drive::SingleActive => (u.max(zero) * self.v_max, (-u).max(zero) * self.v_max),
@@ -244,9 +276,10 @@ impl SolenoidValve {
     /// K_sf = 2 C_dp C_vp (w_A + w_B) Δp cos α (2.4c over the two metering edges); Q_A =
     /// C_v (u V_max) √Δp.
     pub fn linear_flow_gain(&self, dp_land: f64) -> Option<f64> {
-        let Drive::BiSolenoid { v_bias } = self.drive else {
+        let Drive::BiSolenoid = self.drive else {
             return None;
         };
+        let v_bias = self.v_bias;
         let s = &self.solenoid;
         let i_bias = v_bias / s.r_coil;
         let (o, f) = (&self.stage.orifice, &self.flow_force);

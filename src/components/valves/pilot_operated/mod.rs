@@ -9,6 +9,8 @@
 
 pub mod valve;
 
+use fmu_derive::Enumeration;
+use valve::PilotOperatedValve;
 use crate::ad::Real;
 use crate::components::chamber::Fluid;
 use std::f64::consts::PI;
@@ -32,9 +34,9 @@ pub struct Pwm {
 impl Default for Pwm {
     fn default() -> Self {
         Pwm {
-            f_p: 2000.0,
+            f_p: PilotOperatedValve::F_PWM_START,
             t_d: 26e-6,
-            u_s: 24.0,
+            u_s: PilotOperatedValve::U_S_START,
             r_on: 0.5,
             r_off: 1.0,
         }
@@ -186,12 +188,30 @@ pub struct PwmSolenoid {
     pub phase: DrivePhase,
     /// Start of the PWM period under way \[s\].
     pub t_period: f64,
-    /// Averaged over a PWM period instead of switching (see [`Self::averaged_voltage`]): the
-    /// phase is then `On` (conducting) or `Blocked`, and the duty follows `d_c` continuously.
-    pub averaged: bool,
+    /// Switching, or averaged over a PWM period (see [`Self::averaged_voltage`]): the phase is
+    /// then `On` (conducting) or `Blocked`, and the duty follows `d_c` continuously.
+    pub drive: PwmDrive,
+}
+
+/// How the solenoid drives are modelled.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Enumeration)]
+#[enumeration(name = "PwmDrive")]
+pub enum PwmDrive {
+    /// each drive switches on and off every PWM period (two events per period, the duty sampled
+    /// at each period start)
+    #[default]
+    Switching,
+    /// the drive's voltage averaged over a period with the duty following the current PI
+    /// continuously (no PWM events, valid while the coil current conducts all period)
+    Averaged,
 }
 
 impl PwmSolenoid {
+    /// True for the drive averaged over a PWM period.
+    pub fn averaged(&self) -> bool {
+        self.drive == PwmDrive::Averaged
+    }
+
     pub fn new(pwm: Pwm, coil: SolenoidFit, d_c: f64) -> Self {
         PwmSolenoid {
             pwm,
@@ -203,7 +223,7 @@ impl PwmSolenoid {
                 DrivePhase::Blocked
             },
             t_period: 0.0,
-            averaged: false,
+            drive: PwmDrive::Switching,
         }
     }
     /// Mean solenoid voltage over a PWM period \[V\] at control duty `d_c` \[1\] and current `i`
@@ -250,7 +270,7 @@ impl PwmSolenoid {
             DrivePhase::Blocked => x[1] / (self.coil.di_l(x[0], x_p) * t_s + k_s),
             _ => {
                 let i = self.current(x, x_p);
-                let u_s = if self.averaged {
+                let u_s = if self.averaged() {
                     self.averaged_voltage(d_c, i)
                 } else {
                     self.voltage_at(i)
@@ -269,7 +289,7 @@ impl PwmSolenoid {
     pub fn start_at(&mut self, t0: f64) -> Result<(), String> {
         let period = 1.0 / self.pwm.f_p;
         let ulp = t0.abs() * f64::EPSILON;
-        if !self.averaged && ulp > 1e-6 * period {
+        if !self.averaged() && ulp > 1e-6 * period {
             return Err(format!(
                 "start time {t0} s: at this time a double resolves {ulp:e} s, too coarse for \
                  the {} Hz PWM period of the switching drive (|start time| at most {:e} s, or \
@@ -287,7 +307,7 @@ impl PwmSolenoid {
     }
     /// Event functions (≤ 0 while the phase holds).
     pub fn events(&self, t: f64, x: &[f64; 2], x_p: f64, g: &mut dyn FnMut(f64)) {
-        if self.averaged {
+        if self.averaged() {
             // Conducting until the current reaches zero; blocked until the mean voltage at
             // zero current turns positive.
             return match self.phase {
@@ -307,7 +327,7 @@ impl PwmSolenoid {
     /// Applies the switching rules at t; true if the phase changed.
     pub fn settle(&mut self, t: f64, x: &mut [f64; 2], x_p: f64) -> bool {
         let before = self.phase;
-        if self.averaged {
+        if self.averaged() {
             if self.phase == DrivePhase::Blocked && self.averaged_voltage(self.d_c, 0.0) > 0.0 {
                 self.phase = DrivePhase::On;
             } else if self.phase != DrivePhase::Blocked
@@ -467,6 +487,8 @@ impl Default for ControlChambers {
             v_a: 1.02e-5,
             v_b: 1.17e-5,
             fluid: Fluid {
+                rho: Fluid::RHO_START,
+                nu: Fluid::NU_START,
                 beta: 1.0e9,
                 air_fraction: 1e-5,
             },

@@ -20,7 +20,9 @@
 //! States: λ_a, i_da, λ_b, i_db (drives), x_p, v_p (pilot), P_a, P_b (control chambers),
 //! x_m, v_m (main spool), ∫e_x (position PID), ∫e_ia, ∫e_ib (current PIs).
 
-use super::{ControlChambers, PilotPorts, PilotSpring, PwmSolenoid};
+use fmu_derive::Variables;
+use crate::components::chamber::Fluid;
+use super::{ControlChambers, PilotPorts, PilotSpring, PwmDrive, PwmSolenoid};
 use crate::ad::Real;
 use crate::components::orifice::Orifice;
 use crate::components::spool_dynamics::SpoolMode;
@@ -102,20 +104,39 @@ pub struct Control {
     pub ki_i: f64,
 }
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Variables)]
+#[variable(vr = 171, name = "valve.pilot.f_pwm", unit = "Hz", start = 2000.0, min = 10.0, max = 2e4, targets(drive_a.pwm.f_p, drive_b.pwm.f_p),
+    description = "pilot_operated: PWM frequency of the solenoid drives (seed 002: 2 kHz; 10 Hz ... 20 kHz, the range of valve amplifiers; the switching drive at most 5 kHz: each period is two located events)")]
+#[variable(vr = 172, name = "valve.pilot.U_s", unit = "V", start = 24.0, min = 0.0, exclusive_min, max = 1e4, targets(drive_a.pwm.u_s, drive_b.pwm.u_s),
+    description = "pilot_operated: drive supply voltage")]
+#[variable(vr = 5, name = "valve.pilot.drive", enumeration, enum_type = PwmDrive, targets(drive_a.drive, drive_b.drive),
+    description = "pilot_operated: the PWM drives switching or averaged over a period")]
+#[variable(vr = 173, name = "valve.pilot.p_pilot", unit = "Pa", start = 31e5, min = 0.0, exclusive_min, max = 1e9, targets(pilot.p_supply),
+    description = "pilot_operated: pilot supply pressure after the reducing valve (absolute)")]
+#[variable(vr = 174, name = "valve.pilot.x_max", unit = "m", start = 3e-3, min = 0.0, exclusive_min, max = 0.1, targets(main.x_max),
+    description = "pilot_operated: main-spool stroke; u = 1 demands x_max")]
+#[variable(vr = 175, name = "valve.pilot.w", unit = "m", start = 0.02, min = 0.0, exclusive_min, max = 10.0, targets(main.stage.w_a, main.stage.w_b),
+    description = "pilot_operated: port width of the main stage's edges")]
+#[variable(vr = 176, name = "valve.pilot.overlap", unit = "m", start = 0.75e-3, min = 0.0, max = 0.1, targets(main.stage.overlap_pa, main.stage.overlap_at, main.stage.overlap_pb, main.stage.overlap_bt),
+    description = "pilot_operated: overlap of the main stage's four edges (seed 002: 0.75 mm; below valve.pilot.x_max)")]
 pub struct PilotOperatedValve {
     /// Solenoid a (pushes +x_p) and b (pushes −x_p).
     pub drive_a: PwmSolenoid,
     pub drive_b: PwmSolenoid,
     pub pilot: PilotSpool,
+    #[internal]
     pub chambers: ControlChambers,
     pub main: MainSpool,
+    #[internal]
     pub control: Control,
     /// Velocity scale of the smoothed Coulomb frictions [m/s].
+    #[internal]
     pub v_friction: f64,
     /// Position scale of the smoothed main-spring preload \[m\].
+    #[internal]
     pub x_preload: f64,
     /// Stop modes of the pilot and the main spool.
+    #[internal]
     pub mode: (SpoolMode, SpoolMode),
 }
 
@@ -189,7 +210,7 @@ impl PilotOperatedValve {
     /// The control duties \[1\] of drives a and b as they act at state `x`: switching, those
     /// sampled at the last period start; averaged, those the current PIs give now.
     fn acting_duties<T: Real>(&self, u: T, x: &[T; 13]) -> (T, T) {
-        if self.drive_a.averaged {
+        if self.drive_a.averaged() {
             let (i_a, i_b) = self.currents(x);
             let (dem_a, dem_b, _) = self.current_demand(u, x);
             (
@@ -283,10 +304,10 @@ impl Default for PilotOperatedValve {
         let oil = Orifice {
             cd: 0.7,
             lambda_crit: 100.0,
-            rho: 870.0,
-            nu: 4.6e-5,
+            rho: Fluid::RHO_START,
+            nu: Fluid::NU_START,
         };
-        let delta_m = 0.75e-3;
+        let delta_m = Self::OVERLAP_START;
         PilotOperatedValve {
             drive_a: drive,
             drive_b: drive,
@@ -304,7 +325,7 @@ impl Default for PilotOperatedValve {
                 orifice: oil,
                 d_h: 0.5e-3,
                 jet_angle: 69f64.to_radians(),
-                p_supply: 31e5,
+                p_supply: Self::P_PILOT_START,
             },
             chambers: ControlChambers::default(),
             main: MainSpool {
@@ -313,10 +334,10 @@ impl Default for PilotOperatedValve {
                 k: 100e3,
                 f_preload: 100.0,
                 f_friction: 20.0,
-                x_max: 3e-3,
+                x_max: Self::X_MAX_START,
                 stage: SpoolValve {
-                    w_a: 0.02,
-                    w_b: 0.02,
+                    w_a: Self::W_START,
+                    w_b: Self::W_START,
                     overlap_pa: delta_m,
                     overlap_at: delta_m,
                     overlap_pb: delta_m,
@@ -429,7 +450,7 @@ impl ValveModel<13> for PilotOperatedValve {
         let before = (self.mode, self.drive_a.phase, self.drive_b.phase);
         // Duties are sampled when a PWM period begins (both drives share the clock); averaged,
         // they follow the PIs.
-        if self.drive_a.averaged {
+        if self.drive_a.averaged() {
             (self.drive_a, self.drive_b) = self.acting_drives(u, x);
         } else if t >= self.drive_a.t_period + 1.0 / self.drive_a.pwm.f_p - 1e-12 {
             let (i_a, i_b) = self.currents(x);
@@ -615,7 +636,7 @@ mod tests {
         // the spring's x0 towards −x, P–B open in its notch segment; the main spool on its
         // −stop.
         let mut v = base;
-        (v.drive_a.averaged, v.drive_b.averaged) = (true, true);
+        (v.drive_a.drive, v.drive_b.drive) = (PwmDrive::Averaged, PwmDrive::Averaged);
         v.mode.1 = SpoolMode::AtMin;
         let mut x = [0.0; 13];
         [x[LAMBDA_A], x[ID_A], x[LAMBDA_B], x[ID_B]] = [0.08, 0.002, 0.25, -0.01];
@@ -633,7 +654,7 @@ mod tests {
         // Averaged drives, a conducting and b blocked; the pilot in its dead zone 10 µm before
         // closing A–T; the main spool moving in +x at small P–A opening.
         let mut v = base;
-        (v.drive_a.averaged, v.drive_b.averaged) = (true, true);
+        (v.drive_a.drive, v.drive_b.drive) = (PwmDrive::Averaged, PwmDrive::Averaged);
         v.drive_b.phase = DrivePhase::Blocked;
         let mut x = [0.0; 13];
         let lambda_b = v.drive_b.coil.flux(0.01, 10e-6 - delta1);
