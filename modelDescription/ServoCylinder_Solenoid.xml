@@ -2,15 +2,6 @@
 <fmiModelDescription fmiVersion="2.0" modelName="ServoCylinder_Solenoid" guid="{3fa4114c-959a-a8aa-07fe-85207896ecb1}" description="direct-operated single-stage solenoid valve (seed 000: coils, solenoid forces, springs, flow forces) driving a double-acting single-rod cylinder with its load mass" version="0.1.0" generationTool="servo-cylinder-fmu 0.1.0" variableNamingConvention="structured" numberOfEventIndicators="24">
   <ModelExchange modelIdentifier="ServoCylinder" needsExecutionTool="false" completedIntegratorStepNotNeeded="true" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true"/>
   <CoSimulation modelIdentifier="ServoCylinder" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="true" maxOutputDerivativeOrder="1" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
-  <LogCategories>
-    <Category name="logEvents" description="mode switches: stick-slip, end stops, spool limits"/>
-    <Category name="logStatusWarning" description="calls that returned fmi2Warning"/>
-    <Category name="logStatusDiscard" description="steps that returned fmi2Discard"/>
-    <Category name="logStatusError" description="calls that returned fmi2Error: bad arguments, illegal call order"/>
-    <Category name="logStatusFatal" description="calls that returned fmi2Fatal"/>
-    <Category name="logAll" description="every message, including informational ones"/>
-  </LogCategories>
-  <DefaultExperiment startTime="0" stopTime="2" tolerance="0.000001" stepSize="0.001"/>
   <UnitDefinitions>
     <Unit name="1">
       <BaseUnit/>
@@ -339,6 +330,15 @@
       <Integer min="1" max="2"/>
     </SimpleType>
   </TypeDefinitions>
+  <LogCategories>
+    <Category name="logEvents" description="mode switches: stick-slip, end stops, spool limits"/>
+    <Category name="logStatusWarning" description="calls that returned fmi2Warning"/>
+    <Category name="logStatusDiscard" description="steps that returned fmi2Discard"/>
+    <Category name="logStatusError" description="calls that returned fmi2Error: bad arguments, illegal call order"/>
+    <Category name="logStatusFatal" description="calls that returned fmi2Fatal"/>
+    <Category name="logAll" description="every message, including informational ones"/>
+  </LogCategories>
+  <DefaultExperiment startTime="0" stopTime="2" tolerance="0.000001" stepSize="0.001"/>
   <ModelVariables>
     <ScalarVariable name="u" valueReference="0" description="valve command; +1 fully opens P-&gt;A and B-&gt;T (extending), -1 fully opens P-&gt;B and A-&gt;T" causality="input" variability="continuous">
       <Real declaredType="1 [-1, 1]" start="0.5"/>

@@ -2,6 +2,8 @@
 //! single-rod cylinder. Three layers: `fmi2` (generic FMI, C ABI), `solver` (generic
 //! numerics), `model` + `components` (the physics).
 
+#![deny(unsafe_code)]
+
 pub mod ad;
 pub mod components;
 pub mod fmi2;

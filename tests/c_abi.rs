@@ -203,7 +203,7 @@ impl Fmu {
 
     /// Instantiated, set up, initialized with `values`.
     fn ready(&self, cb: &Callbacks, values: &[(&str, f64)]) -> Comp {
-        let c = self.instantiate("servo", M::INSTANTIATION_TOKEN, cb);
+        let c = self.instantiate("servo", M::INSTANTIATION_TOKEN.as_str(), cb);
         assert!(!c.is_null());
         assert_eq!(self.setup(c, 1e-6, 10.0), OK);
         assert_eq!(self.call0(b"fmi2EnterInitializationMode", c), OK);
@@ -397,7 +397,7 @@ fn misuse_is_refused_with_a_message_and_the_instance_stays_usable() {
             c_int,
         ) -> Comp
     );
-    let g = CString::new(M::INSTANTIATION_TOKEN).unwrap();
+    let g = CString::new(M::INSTANTIATION_TOKEN.as_str()).unwrap();
     assert!(unsafe {
         inst(
             c"x".as_ptr(),
@@ -415,12 +415,12 @@ fn misuse_is_refused_with_a_message_and_the_instance_stays_usable() {
         logger: None,
         ..callbacks(&log)
     };
-    let c0 = fmu.instantiate("quiet", M::INSTANTIATION_TOKEN, &silent);
+    let c0 = fmu.instantiate("quiet", M::INSTANTIATION_TOKEN.as_str(), &silent);
     assert!(!c0.is_null());
     assert_eq!(fmu.do_step(c0, 0.0, 1e-3), ERROR);
     fmu.free(c0);
 
-    let c = fmu.instantiate("servo", M::INSTANTIATION_TOKEN, &cb);
+    let c = fmu.instantiate("servo", M::INSTANTIATION_TOKEN.as_str(), &cb);
     // Illegal call order: a step before initialization.
     assert_eq!(fmu.do_step(c, 0.0, 1e-3), ERROR);
     assert!(lines(&log)
@@ -584,7 +584,7 @@ fn fmu_state_round_trips_through_bytes_into_another_instance_bit_identically() {
         "rollback continues bit-identically"
     );
     // Through bytes into a fresh instance that has not even been initialized.
-    let b = fmu.instantiate("other", M::INSTANTIATION_TOKEN, &cb);
+    let b = fmu.instantiate("other", M::INSTANTIATION_TOKEN.as_str(), &cb);
     let mut sb: *mut c_void = std::ptr::null_mut();
     assert_eq!(fmu.deserialize(b, &bytes, &mut sb), OK);
     assert_eq!(fmu.set_state(b, sb), OK);
@@ -700,7 +700,7 @@ fn enumeration_values_are_checked_before_initialization() {
     let fmu = Fmu::load();
     let log = Log(Mutex::new(Vec::new()));
     let cb = callbacks(&log);
-    let c = fmu.instantiate("servo", M::INSTANTIATION_TOKEN, &cb);
+    let c = fmu.instantiate("servo", M::INSTANTIATION_TOKEN.as_str(), &cb);
     let si = sym!(
         fmu,
         b"fmi2SetInteger",
@@ -820,10 +820,10 @@ fn model_exchange_misuse_is_refused_with_a_message_and_changes_nothing() {
     let (nx, nz) = (M::STATES.len(), M::EVENT_INDICATORS.len());
     let (mut x, mut dx, mut z) = (vec![0.0; nx], vec![0.0; nx], vec![0.0; nz]);
     assert!(fmu
-        .instantiate_as("me", M::INSTANTIATION_TOKEN, &cb, 2)
+        .instantiate_as("me", M::INSTANTIATION_TOKEN.as_str(), &cb, 2)
         .is_null());
     assert!(last().contains("fmuType 2 is neither"), "{}", last());
-    let c = fmu.instantiate_as("me", M::INSTANTIATION_TOKEN, &cb, 0);
+    let c = fmu.instantiate_as("me", M::INSTANTIATION_TOKEN.as_str(), &cb, 0);
     assert!(!c.is_null());
     let si = sym!(
         fmu,
@@ -1071,7 +1071,7 @@ fn model_exchange_euler_through_the_c_abi_reaches_the_stop_like_co_simulation() 
     let log = Log(Mutex::new(Vec::new()));
     let cb = callbacks(&log);
     let (nx, nz) = (M::STATES.len(), M::EVENT_INDICATORS.len());
-    let c = fmu.instantiate_as("me", M::INSTANTIATION_TOKEN, &cb, 0);
+    let c = fmu.instantiate_as("me", M::INSTANTIATION_TOKEN.as_str(), &cb, 0);
     assert_eq!(fmu.setup(c, 1e-6, 2.0), OK);
     assert_eq!(fmu.call0(b"fmi2EnterInitializationMode", c), OK);
     assert_eq!(fmu.call0(b"fmi2ExitInitializationMode", c), OK);

@@ -478,7 +478,7 @@ fn doc_writes_the_documentation_page() {
         .unwrap();
     assert!(out.status.success());
     let html = std::fs::read_to_string(&f).unwrap();
-    for v in ExportedModel::VARIABLES {
+    for v in ExportedModel::VARIABLES.iter() {
         assert!(
             html.contains(&format!("<tr id=\"var-{}\">", v.name)),
             "{}",

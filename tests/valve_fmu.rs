@@ -297,17 +297,20 @@ fn a_variant_guid_presets_its_valve_model() {
             .iter()
             .zip([IDEAL_SERVO, PROPORTIONAL, SOLENOID, EHSV, PILOT_OPERATED])
     {
-        let mut inst = Instance::<M>::new(Interface::CoSimulation, v.token, None, None, false)
+        let mut inst = Instance::<M>::new(Interface::CoSimulation, &v.token, None, None, false)
             .map_err(|e| e.1)
             .expect("variant");
         assert_eq!(inst.enter_initialization_mode(), Status::Ok);
         let mut k = [0];
         assert_eq!(inst.get_integer(&[valve_model], &mut k), Status::Ok);
         assert_eq!(k[0], item, "{}", v.model_name);
-        assert!(v
-            .model_description
-            .contains(&format!("guid=\"{}\"", v.token)));
-        assert!(!v.model_description.contains("name=\"valve.model\""));
+        let md = servo_cylinder::model::variables::model_description(Some(&v.decl)).unwrap();
+        assert_eq!(md.guid, v.token);
+        assert!(md
+            .model_variables
+            .variables
+            .iter()
+            .all(|x| x.name != "valve.model"));
     }
     // The full FMU's GUID leaves the default (ideal_servo).
     let mut inst = common::instantiate(Interface::CoSimulation);

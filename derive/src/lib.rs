@@ -226,10 +226,7 @@ fn places(field: Option<&Ident>, d: &Decl) -> Vec<Tokens> {
     if d.targets.is_empty() {
         return vec![base];
     }
-    d.targets
-        .iter()
-        .map(|p| quote!(#base #(. #p)*))
-        .collect()
+    d.targets.iter().map(|p| quote!(#base #(. #p)*)).collect()
 }
 
 #[proc_macro_derive(Variables, attributes(variable, nested, internal))]
@@ -315,7 +312,10 @@ fn variables(input: &DeriveInput) -> syn::Result<Tokens> {
         .map(|f| &f.ty)
         .collect();
     if !generics.params.is_empty() {
-        if !nested.is_empty() || decls.iter().any(|(f, d, _)| f.is_none() || !d.targets.is_empty())
+        if !nested.is_empty()
+            || decls
+                .iter()
+                .any(|(f, d, _)| f.is_none() || !d.targets.is_empty())
         {
             return Err(syn::Error::new_spanned(
                 ident,
@@ -466,7 +466,11 @@ fn enumeration(input: &DeriveInput) -> syn::Result<Tokens> {
         ));
     };
     let mut type_name = ident.to_string();
-    for a in input.attrs.iter().filter(|a| a.path().is_ident("enumeration")) {
+    for a in input
+        .attrs
+        .iter()
+        .filter(|a| a.path().is_ident("enumeration"))
+    {
         a.parse_nested_meta(|meta| {
             if meta.path.is_ident("name") {
                 type_name = meta.value()?.parse::<LitStr>()?.value();

@@ -51,11 +51,12 @@ use servo_cylinder::fmi2::state_blob::fnv1a;
 use servo_cylinder::fmi2::{Causality, EnumVariable, Model, StateVariable, Variable};
 use servo_cylinder::ExportedModel;
 
-const INSTANTIATION_TOKEN: &str = <ExportedModel as Model>::INSTANTIATION_TOKEN;
+static INSTANTIATION_TOKEN: &std::sync::LazyLock<String> =
+    <ExportedModel as Model>::INSTANTIATION_TOKEN;
 /// Real variables, by value reference.
-const VARIABLES: &[Variable] = <ExportedModel as Model>::VARIABLES;
+static VARIABLES: &std::sync::LazyLock<Vec<Variable>> = <ExportedModel as Model>::VARIABLES;
 /// Enumeration parameters (FMI Integer), by value reference.
-const ENUMS: &[EnumVariable] = <ExportedModel as Model>::ENUM_VARIABLES;
+static ENUMS: &std::sync::LazyLock<Vec<EnumVariable>> = <ExportedModel as Model>::ENUM_VARIABLES;
 /// Continuous states (model exchange), in state-vector order.
 const STATES: &[StateVariable] = <ExportedModel as Model>::STATES;
 const N_INDICATORS: usize = <ExportedModel as Model>::EVENT_INDICATORS.len();
@@ -1685,7 +1686,7 @@ fn cleanup(w: &mut World) {
                     env: null_mut(),
                 };
                 let name = c"cleanup";
-                let guid = std::ffi::CString::new(INSTANTIATION_TOKEN).unwrap();
+                let guid = std::ffi::CString::new(INSTANTIATION_TOKEN.as_str()).unwrap();
                 // SAFETY: valid arguments.
                 temp = fmi!("fmi2Instantiate", unsafe {
                     ffi::fmi2Instantiate(

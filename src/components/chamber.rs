@@ -7,8 +7,8 @@
 //! as p → 0 it tends to p, so a chamber being emptied approaches 0 Pa (absolute) without ever
 //! reaching it: the void fills with air.
 
-use fmu_derive::Variables;
 use crate::ad::Real;
+use fmu_derive::Variables;
 
 /// Reference pressure p0 of the air fraction: atmosphere \[Pa\].
 pub const P_AIR_REF_PA: f64 = 1e5;
@@ -16,20 +16,49 @@ pub const P_AIR_REF_PA: f64 = 1e5;
 #[derive(Clone, Copy, Debug, Default, Variables)]
 pub struct Fluid {
     /// Bulk modulus of the air-free liquid β \[Pa\].
-    #[variable(vr = 38, name = "fluid.beta", unit = "Pa", start = 1e9, min = 1e6, max = 1e12,
-        description = "bulk modulus of the air-free liquid (1 MPa ... 1 TPa)")]
+    #[variable(
+        vr = 38,
+        name = "fluid.beta",
+        unit = "Pa",
+        start = 1e9,
+        min = 1e6,
+        max = 1e12,
+        description = "bulk modulus of the air-free liquid (1 MPa ... 1 TPa)"
+    )]
     pub beta: f64,
     /// Free-air volume fraction ε at `P_AIR_REF_PA` \[1\].
-    #[variable(vr = 41, name = "fluid.air_fraction", unit = "1", start = 1e-5, min = 0.0, exclusive_min, max = 0.5,
-        description = "free-air volume fraction at 1e5 Pa; sets the cavitation floor (pressures fall towards 0 Pa, never below)")]
+    #[variable(
+        vr = 41,
+        name = "fluid.air_fraction",
+        unit = "1",
+        start = 1e-5,
+        min = 0.0,
+        exclusive_min,
+        max = 0.5,
+        description = "free-air volume fraction at 1e5 Pa; sets the cavitation floor (pressures fall towards 0 Pa, never below)"
+    )]
     pub air_fraction: f64,
     /// Density ρ \[kg/m³\] and kinematic viscosity ν [m²/s]: the chambers do not use them; the
     /// model hands them to every metering edge.
-    #[variable(vr = 39, name = "fluid.rho", unit = "kg/m3", start = 870.0, min = 100.0, max = 2e4,
-        description = "density (100 ... 20000 kg/m3: the range of liquids)")]
+    #[variable(
+        vr = 39,
+        name = "fluid.rho",
+        unit = "kg/m3",
+        start = 870.0,
+        min = 100.0,
+        max = 2e4,
+        description = "density (100 ... 20000 kg/m3: the range of liquids)"
+    )]
     pub rho: f64,
-    #[variable(vr = 40, name = "fluid.nu", unit = "m2/s", start = 4.6e-5, min = 1e-8, max = 1.0,
-        description = "kinematic viscosity (sets the laminar-turbulent transition of the edges)")]
+    #[variable(
+        vr = 40,
+        name = "fluid.nu",
+        unit = "m2/s",
+        start = 4.6e-5,
+        min = 1e-8,
+        max = 1.0,
+        description = "kinematic viscosity (sets the laminar-turbulent transition of the edges)"
+    )]
     pub nu: f64,
 }
 

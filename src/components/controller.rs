@@ -5,16 +5,24 @@
 //! u = 1 is full opening). Both loops clamp their integrator while the output is saturated
 //! and the error would drive it further (anti-windup by conditional integration).
 
+use crate::ad::Real;
 /// Second-order, critically damped state-variable filter on the position demand: gives the
 /// smooth y_d, v_d = ẏ_d (2.14a) and a_d = ÿ_d (2.14b) the feedforward needs.
 use fmu_derive::Variables;
-use crate::ad::Real;
 
 #[derive(Clone, Copy, Debug, Default, Variables)]
 pub struct ReferenceFilter {
     /// Natural frequency ω_f [rad/s].
-    #[variable(vr = 64, name = "control.omega_ref", unit = "rad/s", start = 20.0, min = 0.0, exclusive_min, max = 1e5,
-        description = "pid_feedforward: natural frequency of the critically damped demand filter giving y_d, v_d, a_d")]
+    #[variable(
+        vr = 64,
+        name = "control.omega_ref",
+        unit = "rad/s",
+        start = 20.0,
+        min = 0.0,
+        exclusive_min,
+        max = 1e5,
+        description = "pid_feedforward: natural frequency of the critically damped demand filter giving y_d, v_d, a_d"
+    )]
     pub omega: f64,
 }
 
@@ -41,14 +49,35 @@ pub struct Feedforward {
     pub cv_b: f64,
     /// The controller's model of the moving mass \[kg\], viscous friction [N·s/m] and
     /// friction level F0 \[N\] (eq. 2.17).
-    #[variable(vr = 65, name = "control.ff_m", unit = "kg", start = 100.0, min = 0.0, max = 1e9,
-        description = "pid_feedforward: the feedforward's model of the moving mass")]
+    #[variable(
+        vr = 65,
+        name = "control.ff_m",
+        unit = "kg",
+        start = 100.0,
+        min = 0.0,
+        max = 1e9,
+        description = "pid_feedforward: the feedforward's model of the moving mass"
+    )]
     pub m: f64,
-    #[variable(vr = 66, name = "control.ff_b", unit = "N.s/m", start = 2000.0, min = 0.0, max = 1e9,
-        description = "pid_feedforward: the feedforward's model of the viscous friction")]
+    #[variable(
+        vr = 66,
+        name = "control.ff_b",
+        unit = "N.s/m",
+        start = 2000.0,
+        min = 0.0,
+        max = 1e9,
+        description = "pid_feedforward: the feedforward's model of the viscous friction"
+    )]
     pub b: f64,
-    #[variable(vr = 67, name = "control.ff_F0", unit = "N", start = 400.0, min = 0.0, max = 1e9,
-        description = "pid_feedforward: the feedforward's friction level F0 (seed 000 eq. 2.17)")]
+    #[variable(
+        vr = 67,
+        name = "control.ff_F0",
+        unit = "N",
+        start = 400.0,
+        min = 0.0,
+        max = 1e9,
+        description = "pid_feedforward: the feedforward's friction level F0 (seed 000 eq. 2.17)"
+    )]
     pub f0: f64,
 }
 
@@ -83,14 +112,29 @@ impl Feedforward {
 #[derive(Clone, Copy, Debug, Default, Variables)]
 pub struct Pid {
     /// Gains [1/m], [1/(m·s)], [s/m].
-    #[variable(vr = 60, name = "control.kp", unit = "1/m", start = 20.0,
-        description = "pid_feedforward: proportional gain, valve command per metre of error")]
+    #[variable(
+        vr = 60,
+        name = "control.kp",
+        unit = "1/m",
+        start = 20.0,
+        description = "pid_feedforward: proportional gain, valve command per metre of error"
+    )]
     pub kp: f64,
-    #[variable(vr = 61, name = "control.ki", unit = "1/(m.s)", start = 0.0,
-        description = "pid_feedforward: integral gain")]
+    #[variable(
+        vr = 61,
+        name = "control.ki",
+        unit = "1/(m.s)",
+        start = 0.0,
+        description = "pid_feedforward: integral gain"
+    )]
     pub ki: f64,
-    #[variable(vr = 62, name = "control.kd", unit = "s/m", start = 0.0,
-        description = "pid_feedforward: derivative gain, on the error rate v_d - v")]
+    #[variable(
+        vr = 62,
+        name = "control.kd",
+        unit = "s/m",
+        start = 0.0,
+        description = "pid_feedforward: derivative gain, on the error rate v_d - v"
+    )]
     pub kd: f64,
 }
 

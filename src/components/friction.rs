@@ -1,26 +1,54 @@
 //! Piston friction: Tustin/Stribeck law (seed 000 eq. 2.1e) while sliding, and the
 //! set-valued static friction of a stuck piston (seed 003 eq. 3,3: −F_s ≤ F ≤ F_s at ẏ = 0).
 
-use fmu_derive::Variables;
 use crate::ad::Real;
+use fmu_derive::Variables;
 
 #[derive(Clone, Copy, Debug, Default, Variables)]
 pub struct Friction {
     /// Static (breakaway) friction F0 \[N\].
-    #[variable(vr = 34, name = "friction.F_s", unit = "N", start = 400.0, min = 0.0, max = 1e9,
-        description = "static (breakaway) friction F0 of seed 000 eq. 2.1e; the piston sticks while the net force stays within it")]
+    #[variable(
+        vr = 34,
+        name = "friction.F_s",
+        unit = "N",
+        start = 400.0,
+        min = 0.0,
+        max = 1e9,
+        description = "static (breakaway) friction F0 of seed 000 eq. 2.1e; the piston sticks while the net force stays within it"
+    )]
     pub f_s: f64,
     /// Coulomb friction F_c ≤ F_s \[N\].
-    #[variable(vr = 35, name = "friction.F_c", unit = "N", start = 250.0, min = 0.0, max = 1e9,
-        description = "Coulomb friction (at most friction.F_s)")]
+    #[variable(
+        vr = 35,
+        name = "friction.F_c",
+        unit = "N",
+        start = 250.0,
+        min = 0.0,
+        max = 1e9,
+        description = "Coulomb friction (at most friction.F_s)"
+    )]
     pub f_c: f64,
     /// Stribeck velocity v_s [m/s].
-    #[variable(vr = 36, name = "friction.v_s", unit = "m/s", start = 0.02, min = 1e-5, max = 100.0,
-        description = "Stribeck velocity (at least 10 um/s: below that the Stribeck curve is a step, resolved only at enormous cost)")]
+    #[variable(
+        vr = 36,
+        name = "friction.v_s",
+        unit = "m/s",
+        start = 0.02,
+        min = 1e-5,
+        max = 100.0,
+        description = "Stribeck velocity (at least 10 um/s: below that the Stribeck curve is a step, resolved only at enormous cost)"
+    )]
     pub v_s: f64,
     /// Viscous coefficient α_v [N·s/m].
-    #[variable(vr = 37, name = "friction.b", unit = "N.s/m", start = 2000.0, min = 0.0, max = 1e9,
-        description = "viscous friction coefficient")]
+    #[variable(
+        vr = 37,
+        name = "friction.b",
+        unit = "N.s/m",
+        start = 2000.0,
+        min = 0.0,
+        max = 1e9,
+        description = "viscous friction coefficient"
+    )]
     pub b: f64,
 }
 

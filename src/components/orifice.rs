@@ -6,19 +6,35 @@
 //! so dQ/dΔp stays finite and the transition follows the physics of the edge, not a fixed
 //! pressure.
 
-use fmu_derive::Variables;
 use crate::ad::Real;
+use fmu_derive::Variables;
 
 /// Fluid and edge constants of an orifice.
 #[derive(Clone, Copy, Debug, Default, Variables)]
 pub struct Orifice {
     /// Turbulent discharge coefficient C_d (seed 002 C_tu = 0.7, seed 000 C_dp = 0.60) \[1\].
-    #[variable(vr = 19, name = "valve.Cd", unit = "1", start = 0.61, min = 0.0, exclusive_min, max = 1.0,
-        description = "turbulent discharge coefficient (seed 002 eq. 28 C_tu)")]
+    #[variable(
+        vr = 19,
+        name = "valve.Cd",
+        unit = "1",
+        start = 0.61,
+        min = 0.0,
+        exclusive_min,
+        max = 1.0,
+        description = "turbulent discharge coefficient (seed 002 eq. 28 C_tu)"
+    )]
     pub cd: f64,
     /// Critical flow number λ_crit (seed 002: 100) \[1\].
-    #[variable(vr = 20, name = "valve.lambda_crit", unit = "1", start = 100.0, min = 0.0, exclusive_min, max = 1e6,
-        description = "critical flow number of the laminar-turbulent transition (seed 002 eq. 28)")]
+    #[variable(
+        vr = 20,
+        name = "valve.lambda_crit",
+        unit = "1",
+        start = 100.0,
+        min = 0.0,
+        exclusive_min,
+        max = 1e6,
+        description = "critical flow number of the laminar-turbulent transition (seed 002 eq. 28)"
+    )]
     pub lambda_crit: f64,
     /// Density ρ [kg/m³].
     #[internal]

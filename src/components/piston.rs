@@ -7,9 +7,9 @@
 //! force pulls it away by more than the stiction. Every switch is a zero crossing located by
 //! the integrator, so nothing chatters.
 
-use fmu_derive::Variables;
 use super::friction::Friction;
 use crate::ad::Real;
+use fmu_derive::Variables;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u8)]
@@ -37,12 +37,27 @@ impl PistonMode {
 #[derive(Clone, Copy, Debug, Default, Variables)]
 pub struct Piston {
     /// Total moving mass m_a \[kg\].
-    #[variable(vr = 33, name = "load.m", unit = "kg", start = 100.0, min = 1e-3, max = 1e9,
-        description = "total moving mass: piston, rod and load (below 1 g the model leaves its validity)")]
+    #[variable(
+        vr = 33,
+        name = "load.m",
+        unit = "kg",
+        start = 100.0,
+        min = 1e-3,
+        max = 1e9,
+        description = "total moving mass: piston, rod and load (below 1 g the model leaves its validity)"
+    )]
     pub mass: f64,
     /// Stroke between the stops \[m\].
-    #[variable(vr = 26, name = "cylinder.stroke", unit = "m", start = 0.3, min = 0.0, exclusive_min, max = 100.0,
-        description = "piston stroke between the end stops")]
+    #[variable(
+        vr = 26,
+        name = "cylinder.stroke",
+        unit = "m",
+        start = 0.3,
+        min = 0.0,
+        exclusive_min,
+        max = 100.0,
+        description = "piston stroke between the end stops"
+    )]
     pub stroke: f64,
     #[nested]
     pub friction: Friction,

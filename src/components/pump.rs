@@ -2,22 +2,44 @@
 //! volumetric leakage, and a pressure-compensated variable-displacement pump whose
 //! compensator strokes the displacement from full at the cut-in pressure to zero at cut-off.
 
-use fmu_derive::Variables;
 use crate::ad::Real;
+use fmu_derive::Variables;
 
 #[derive(Clone, Copy, Debug, Default, Variables)]
 pub struct Pump {
     /// Displacement per revolution at full stroke [m³/rev].
-    #[variable(vr = 51, name = "pump.D", unit = "m3", start = 50e-6, min = 0.0, exclusive_min, max = 1.0,
-        description = "displacement per revolution at full stroke")]
+    #[variable(
+        vr = 51,
+        name = "pump.D",
+        unit = "m3",
+        start = 50e-6,
+        min = 0.0,
+        exclusive_min,
+        max = 1.0,
+        description = "displacement per revolution at full stroke"
+    )]
     pub displacement: f64,
     /// Shaft speed [rev/s].
-    #[variable(vr = 52, name = "pump.n", unit = "1/s", start = 25.0, min = 0.0, max = 1e3,
-        description = "shaft speed in revolutions per second")]
+    #[variable(
+        vr = 52,
+        name = "pump.n",
+        unit = "1/s",
+        start = 25.0,
+        min = 0.0,
+        max = 1e3,
+        description = "shaft speed in revolutions per second"
+    )]
     pub speed: f64,
     /// Volumetric (leakage) loss coefficient [m³/(s·Pa)].
-    #[variable(vr = 53, name = "pump.C_leak", unit = "m3/(s.Pa)", start = 1e-12, min = 0.0, max = 1e-6,
-        description = "volumetric loss coefficient: delivered flow = D n stroke - C_leak (p_supply - p_T)")]
+    #[variable(
+        vr = 53,
+        name = "pump.C_leak",
+        unit = "m3/(s.Pa)",
+        start = 1e-12,
+        min = 0.0,
+        max = 1e-6,
+        description = "volumetric loss coefficient: delivered flow = D n stroke - C_leak (p_supply - p_T)"
+    )]
     pub c_leak: f64,
 }
 
@@ -33,16 +55,40 @@ impl Pump {
 #[derive(Clone, Copy, Debug, Default, Variables)]
 pub struct Compensator {
     /// Pressure up to which the pump runs at full displacement \[Pa\].
-    #[variable(vr = 54, name = "pump.p_cut_in", unit = "Pa", start = 20e6, min = 0.0, exclusive_min, max = 1e9,
-        description = "compensated_pump: pressure up to which the pump runs at full displacement")]
+    #[variable(
+        vr = 54,
+        name = "pump.p_cut_in",
+        unit = "Pa",
+        start = 20e6,
+        min = 0.0,
+        exclusive_min,
+        max = 1e9,
+        description = "compensated_pump: pressure up to which the pump runs at full displacement"
+    )]
     pub p_cut_in: f64,
     /// Pressure at which the displacement reaches zero \[Pa\].
-    #[variable(vr = 55, name = "pump.p_cut_off", unit = "Pa", start = 21e6, min = 0.0, exclusive_min, max = 1e9,
-        description = "compensated_pump: pressure at which the displacement reaches zero (above pump.p_cut_in)")]
+    #[variable(
+        vr = 55,
+        name = "pump.p_cut_off",
+        unit = "Pa",
+        start = 21e6,
+        min = 0.0,
+        exclusive_min,
+        max = 1e9,
+        description = "compensated_pump: pressure at which the displacement reaches zero (above pump.p_cut_in)"
+    )]
     pub p_cut_off: f64,
     /// Time constant of the stroking (swash-plate) dynamics \[s\].
-    #[variable(vr = 56, name = "pump.tau", unit = "s", start = 0.02, min = 0.0, exclusive_min, max = 100.0,
-        description = "compensated_pump: time constant of the stroking dynamics")]
+    #[variable(
+        vr = 56,
+        name = "pump.tau",
+        unit = "s",
+        start = 0.02,
+        min = 0.0,
+        exclusive_min,
+        max = 100.0,
+        description = "compensated_pump: time constant of the stroking dynamics"
+    )]
     pub tau: f64,
 }
 

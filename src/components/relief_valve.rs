@@ -2,22 +2,46 @@
 //! poppet opens, with first-order lag τ, to pass k (p − p_crack): the straight pressure–flow
 //! characteristic a datasheet gives (cracking pressure and gradient).
 
-use fmu_derive::Variables;
 use crate::ad::Real;
+use fmu_derive::Variables;
 
 #[derive(Clone, Copy, Debug, Default, Variables)]
 pub struct ReliefValve {
     /// Cracking pressure \[Pa\].
-    #[variable(vr = 57, name = "relief.p_crack", unit = "Pa", start = 22e6, min = 0.0, exclusive_min, max = 1e9,
-        description = "cracking pressure of the relief valve (pump supply models)")]
+    #[variable(
+        vr = 57,
+        name = "relief.p_crack",
+        unit = "Pa",
+        start = 22e6,
+        min = 0.0,
+        exclusive_min,
+        max = 1e9,
+        description = "cracking pressure of the relief valve (pump supply models)"
+    )]
     pub p_crack: f64,
     /// Pressure–flow gradient above cracking [m³/(s·Pa)].
-    #[variable(vr = 58, name = "relief.k", unit = "m3/(s.Pa)", start = 1.25e-9, min = 0.0, exclusive_min, max = 1e-3,
-        description = "pressure-flow gradient of the relief valve above cracking")]
+    #[variable(
+        vr = 58,
+        name = "relief.k",
+        unit = "m3/(s.Pa)",
+        start = 1.25e-9,
+        min = 0.0,
+        exclusive_min,
+        max = 1e-3,
+        description = "pressure-flow gradient of the relief valve above cracking"
+    )]
     pub gradient: f64,
     /// Opening time constant \[s\].
-    #[variable(vr = 59, name = "relief.tau", unit = "s", start = 1e-3, min = 0.0, exclusive_min, max = 10.0,
-        description = "opening time constant of the relief valve")]
+    #[variable(
+        vr = 59,
+        name = "relief.tau",
+        unit = "s",
+        start = 1e-3,
+        min = 0.0,
+        exclusive_min,
+        max = 10.0,
+        description = "opening time constant of the relief valve"
+    )]
     pub tau: f64,
 }
 

@@ -1,20 +1,44 @@
 //! Spool position dynamics: a second-order lag on the command with stroke saturation (the
 //! servovalve datasheet model; Hopsan's and OpenHydraulics' "omega, zeta" spool).
 
-use fmu_derive::Variables;
 use crate::ad::Real;
+use fmu_derive::Variables;
 
 /// Natural frequency ω [rad/s], damping ratio ζ \[1\], stroke limit x_max \[m\].
 #[derive(Clone, Copy, Debug, Default, Variables)]
 pub struct SpoolDynamics {
-    #[variable(vr = 22, name = "valve.omega", unit = "rad/s", start = 500.0, min = 0.0, exclusive_min, max = 1e6,
-        description = "spool natural frequency")]
+    #[variable(
+        vr = 22,
+        name = "valve.omega",
+        unit = "rad/s",
+        start = 500.0,
+        min = 0.0,
+        exclusive_min,
+        max = 1e6,
+        description = "spool natural frequency"
+    )]
     pub omega: f64,
-    #[variable(vr = 23, name = "valve.zeta", unit = "1", start = 0.7, min = 0.0, exclusive_min, max = 100.0,
-        description = "spool damping ratio")]
+    #[variable(
+        vr = 23,
+        name = "valve.zeta",
+        unit = "1",
+        start = 0.7,
+        min = 0.0,
+        exclusive_min,
+        max = 100.0,
+        description = "spool damping ratio"
+    )]
     pub zeta: f64,
-    #[variable(vr = 21, name = "valve.x_max", unit = "m", start = 1e-3, min = 0.0, exclusive_min, max = 0.1,
-        description = "spool stroke limit; u = 1 commands x_v = x_max")]
+    #[variable(
+        vr = 21,
+        name = "valve.x_max",
+        unit = "m",
+        start = 1e-3,
+        min = 0.0,
+        exclusive_min,
+        max = 0.1,
+        description = "spool stroke limit; u = 1 commands x_v = x_max"
+    )]
     pub x_max: f64,
 }
 

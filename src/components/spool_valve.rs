@@ -5,19 +5,35 @@
 //! (seed 000's u = −o). The A-side edges have width w_A, the B side w_B (a single-rod valve
 //! matches w_A/w_B to A_A/A_B, seed 000 §2.5).
 
-use fmu_derive::Variables;
 use super::orifice::{Orifice, OrificeLaw};
 use crate::ad::Real;
+use fmu_derive::Variables;
 
 #[derive(Clone, Copy, Debug, Default, Variables)]
 pub struct SpoolValve {
     /// Area gradient of P→A and A→T \[m\].
-    #[variable(vr = 12, name = "valve.w_A", unit = "m", start = 0.012, min = 0.0, exclusive_min, max = 10.0,
-        description = "area gradient (port width) of the A-side edges P->A and A->T")]
+    #[variable(
+        vr = 12,
+        name = "valve.w_A",
+        unit = "m",
+        start = 0.012,
+        min = 0.0,
+        exclusive_min,
+        max = 10.0,
+        description = "area gradient (port width) of the A-side edges P->A and A->T"
+    )]
     pub w_a: f64,
     /// Area gradient of P→B and B→T \[m\].
-    #[variable(vr = 13, name = "valve.w_B", unit = "m", start = 0.008, min = 0.0, exclusive_min, max = 10.0,
-        description = "area gradient (port width) of the B-side edges P->B and B->T")]
+    #[variable(
+        vr = 13,
+        name = "valve.w_B",
+        unit = "m",
+        start = 0.008,
+        min = 0.0,
+        exclusive_min,
+        max = 10.0,
+        description = "area gradient (port width) of the B-side edges P->B and B->T"
+    )]
     pub w_b: f64,
     /// Overlaps of P→A, A→T, P→B, B→T \[m\] (negative = underlap).
     #[variable(vr = 14, name = "valve.overlap_PA", unit = "m", start = 0.0, min = -0.1, max = 0.1,
@@ -33,8 +49,15 @@ pub struct SpoolValve {
         description = "lap of edge B->T (opens for x_v > overlap_BT); positive = overlap, negative = underlap")]
     pub overlap_bt: f64,
     /// Radial clearance c_r \[m\].
-    #[variable(vr = 18, name = "valve.c_r", unit = "m", start = 3e-6, min = 0.0, max = 1e-3,
-        description = "radial spool-bush clearance; leakage area w*c_r at a closed edge (seed 000 eq. 2.2a)")]
+    #[variable(
+        vr = 18,
+        name = "valve.c_r",
+        unit = "m",
+        start = 3e-6,
+        min = 0.0,
+        max = 1e-3,
+        description = "radial spool-bush clearance; leakage area w*c_r at a closed edge (seed 000 eq. 2.2a)"
+    )]
     pub c_r: f64,
     #[nested]
     pub orifice: Orifice,

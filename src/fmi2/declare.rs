@@ -75,14 +75,14 @@ impl Declarations {
         if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
             return Err(format!("variable name {} is declared twice", w[0]));
         }
-        for v in &self.reals {
-            if !(v.min <= v.max) || (v.start.is_finite() && v.check(v.start).is_err()) {
-                if matches!(v.causality, super::Causality::Parameter | super::Causality::Input) {
-                    return Err(format!(
-                        "{}: start {} {} outside its range {} ... {}",
-                        v.name, v.start, v.unit, v.min, v.max
-                    ));
-                }
+        let settable = |c| matches!(c, super::Causality::Parameter | super::Causality::Input);
+        for v in self.reals.iter().filter(|v| settable(v.causality)) {
+            let ordered = v.min <= v.max;
+            if !ordered || v.check(v.start).is_err() {
+                return Err(format!(
+                    "{}: start {} {} outside its range {} ... {}",
+                    v.name, v.start, v.unit, v.min, v.max
+                ));
             }
         }
         Ok((self.reals, self.enums))

@@ -147,7 +147,11 @@ fn symbol_exponents(symbol: &str) -> Result<[i32; 5], String> {
         "Ohm" => [1, 2, -3, -2, 0],
         "H" => [1, 2, -2, -2, 0],
         "Hz" => [0, 0, -1, 0, 0],
-        _ => return Err(format!("unit symbol {symbol} is not known to the FMI layer")),
+        _ => {
+            return Err(format!(
+                "unit symbol {symbol} is not known to the FMI layer"
+            ))
+        }
     })
 }
 
@@ -380,13 +384,7 @@ fn rows(facts: &Facts, keep: &dyn Fn(&str) -> bool) -> Vec<Row> {
             }
         }
     }
-    rows.extend(
-        facts
-            .enums
-            .iter()
-            .filter(|e| keep(e.name))
-            .map(enum_row),
-    );
+    rows.extend(facts.enums.iter().filter(|e| keep(e.name)).map(enum_row));
     rows
 }
 
@@ -495,7 +493,10 @@ fn model_structure(rows: &[Row]) -> xml::ModelStructure {
         },
         initial_unknowns: xml::InitialUnknowns {
             unknowns: unknowns(rows, |r| {
-                matches!(r.sv.causality, xml::Causality::Output | xml::Causality::Local)
+                matches!(
+                    r.sv.causality,
+                    xml::Causality::Output | xml::Causality::Local
+                )
             }),
         },
     }

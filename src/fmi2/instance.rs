@@ -814,13 +814,13 @@ impl<M: Model> Instance<M> {
             }
             None => w.u8(0),
         }
-        w.finish(&M::INSTANTIATION_TOKEN)
+        w.finish(M::INSTANTIATION_TOKEN)
     }
 
     /// Decodes and checks a blob from [`Self::save_state`] (of this or another instance of the same
     /// model) without touching the instance.
     pub fn decode_state(blob: &[u8]) -> Result<Snapshot<M>, String> {
-        let mut r = Reader::open(blob, &M::INSTANTIATION_TOKEN)?;
+        let mut r = Reader::open(blob, M::INSTANTIATION_TOKEN)?;
         let phase = Phase::from_u8(r.u8()?).ok_or("state blob holds an unknown FMI state")?;
         let start_time = r.finite("start time")?;
         let stop_time = r.opt_f64()?;

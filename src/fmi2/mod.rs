@@ -222,7 +222,7 @@ pub fn variables_markdown(vars: &[Variable], enums: &[EnumVariable]) -> String {
             e.start,
             e.items[(e.start - 1) as usize],
             e.items.len(),
-            e.description
+            description::enum_description(e)
         ));
     }
     s

@@ -18,11 +18,11 @@ use crate::fmi2::state_blob::{Reader, Writer};
 use crate::fmi2::{
     EnumVariable, EventSink, Model, StateVariable, StepFailure, Table, Variable, Variant,
 };
-use std::sync::LazyLock;
 use crate::solver::{HybridSystem, Rosenbrock, Stats};
-use params::{Control, Params, Supply};
-use valve::{gather, scatter, with_member, Valve};
 use fmu_derive::Variables;
+use params::{Control, Params, Supply};
+use std::sync::LazyLock;
+use valve::{gather, scatter, with_member, Valve};
 use variables::{indicator, state};
 
 // State indices, from the state table of modelDescription/variables.txt (units there).

@@ -104,11 +104,19 @@ pub enum LoadCausality {
 #[variable(vr = 25, name = "cylinder.A_B", unit = "m2", start = 2.099e-3, min = 0.0, exclusive_min, max = 10.0, targets(a_b, feedforward.a_b),
     description = "annulus area on the rod side (chamber B)")]
 pub struct Params {
-    #[variable(vr = 3, name = "valve.model", enumeration,
-        description = "which valve model drives the cylinder (its parameters: valve.* for ideal_servo and proportional, valve.solenoid.*, valve.ehsv.*, valve.pilot.*)")]
+    #[variable(
+        vr = 3,
+        name = "valve.model",
+        enumeration,
+        description = "which valve model drives the cylinder (its parameters: valve.* for ideal_servo and proportional, valve.solenoid.*, valve.ehsv.*, valve.pilot.*)"
+    )]
     pub valve_kind: ValveKind,
-    #[variable(vr = 4, name = "valve.parameterisation", enumeration,
-        description = "how the ideal servovalve's stage and spool (also the proportional valve's) are specified")]
+    #[variable(
+        vr = 4,
+        name = "valve.parameterisation",
+        enumeration,
+        description = "how the ideal servovalve's stage and spool (also the proportional valve's) are specified"
+    )]
     pub parameterisation: ValveParameterisation,
     /// The members of the valve family as the parameters give them (each with its modes at
     /// rest); the one of `valve_kind` moves, the others only lend their state scales.
@@ -120,14 +128,26 @@ pub struct Params {
     pub ehsv: Ehsv,
     #[nested]
     pub pilot: PilotOperatedValve,
-    #[variable(vr = 2, name = "load.causality", enumeration,
-        description = "how the load model couples to the rod")]
+    #[variable(
+        vr = 2,
+        name = "load.causality",
+        enumeration,
+        description = "how the load model couples to the rod"
+    )]
     pub load_causality: LoadCausality,
-    #[variable(vr = 0, name = "supply.model", enumeration,
-        description = "what feeds port P")]
+    #[variable(
+        vr = 0,
+        name = "supply.model",
+        enumeration,
+        description = "what feeds port P"
+    )]
     pub supply: Supply,
-    #[variable(vr = 1, name = "control.mode", enumeration,
-        description = "where the valve command comes from")]
+    #[variable(
+        vr = 1,
+        name = "control.mode",
+        enumeration,
+        description = "where the valve command comes from"
+    )]
     pub control: Control,
     #[nested]
     pub pump: Pump,
@@ -136,33 +156,72 @@ pub struct Params {
     #[nested]
     pub relief: ReliefValve,
     /// Supply volume \[m³\].
-    #[variable(vr = 49, name = "supply.V", unit = "m3", start = 1e-3, min = 0.0, exclusive_min, max = 100.0,
-        description = "volume between pump, relief valve and port P (pump supply models)")]
+    #[variable(
+        vr = 49,
+        name = "supply.V",
+        unit = "m3",
+        start = 1e-3,
+        min = 0.0,
+        exclusive_min,
+        max = 100.0,
+        description = "volume between pump, relief valve and port P (pump supply models)"
+    )]
     pub v_supply: f64,
     /// Load spring to ground [N/m], relaxed at y = 0.
-    #[variable(vr = 71, name = "load.k", unit = "N/m", start = 0.0, min = 0.0, max = 1e12,
-        description = "spring from the rod to ground, relaxed at y = 0 (seed 000's k_s y load); adds to F_ext")]
+    #[variable(
+        vr = 71,
+        name = "load.k",
+        unit = "N/m",
+        start = 0.0,
+        min = 0.0,
+        max = 1e12,
+        description = "spring from the rod to ground, relaxed at y = 0 (seed 000's k_s y load); adds to F_ext"
+    )]
     pub k_load: f64,
     /// Initial supply pressure \[Pa\].
-    #[variable(vr = 50, name = "supply.p_start", unit = "Pa", start = 1e5, min = 1e-3, max = 1e9,
-        description = "initial supply pressure (pump supply models)")]
+    #[variable(
+        vr = 50,
+        name = "supply.p_start",
+        unit = "Pa",
+        start = 1e5,
+        min = 1e-3,
+        max = 1e9,
+        description = "initial supply pressure (pump supply models)"
+    )]
     pub p_supply_start: f64,
     #[nested]
     pub pid: Pid,
     #[nested]
     pub feedforward: Feedforward,
     /// Weight of the feedforward \[1\].
-    #[variable(vr = 63, name = "control.ff_gain", unit = "1", start = 1.0, min = 0.0, max = 1.0,
-        description = "pid_feedforward: weight of the feedforward (1 = eq. 2.21, 0 = feedback only)")]
+    #[variable(
+        vr = 63,
+        name = "control.ff_gain",
+        unit = "1",
+        start = 1.0,
+        min = 0.0,
+        max = 1.0,
+        description = "pid_feedforward: weight of the feedforward (1 = eq. 2.21, 0 = feedback only)"
+    )]
     pub ff_gain: f64,
     #[nested]
     pub filter: ReferenceFilter,
     /// PI on the spool demand: [m/m], [m/(m·s)].
-    #[variable(vr = 68, name = "control.kp_spool", unit = "1", start = 0.02,
-        description = "pi_spool: proportional gain, spool metres per metre of error")]
+    #[variable(
+        vr = 68,
+        name = "control.kp_spool",
+        unit = "1",
+        start = 0.02,
+        description = "pi_spool: proportional gain, spool metres per metre of error"
+    )]
     pub kp_spool: f64,
-    #[variable(vr = 69, name = "control.ki_spool", unit = "1/s", start = 0.0,
-        description = "pi_spool: integral gain, spool metres per metre-second of error")]
+    #[variable(
+        vr = 69,
+        name = "control.ki_spool",
+        unit = "1/s",
+        start = 0.0,
+        description = "pi_spool: integral gain, spool metres per metre-second of error"
+    )]
     pub ki_spool: f64,
     /// The ideal servovalve's edges and spool (after the datasheet conversion if chosen).
     #[nested]
@@ -180,24 +239,68 @@ pub struct Params {
     pub a_a: f64,
     pub a_b: f64,
     /// Chamber volumes at their smallest \[m³\].
-    #[variable(vr = 27, name = "cylinder.V_A0", unit = "m3", start = 2e-4, min = 0.0, exclusive_min, max = 100.0,
-        description = "volume of chamber A at y = 0, hoses included (its smallest)")]
+    #[variable(
+        vr = 27,
+        name = "cylinder.V_A0",
+        unit = "m3",
+        start = 2e-4,
+        min = 0.0,
+        exclusive_min,
+        max = 100.0,
+        description = "volume of chamber A at y = 0, hoses included (its smallest)"
+    )]
     pub v_a0: f64,
-    #[variable(vr = 28, name = "cylinder.V_B0", unit = "m3", start = 2e-4, min = 0.0, exclusive_min, max = 100.0,
-        description = "volume of chamber B at y = stroke, hoses included (its smallest)")]
+    #[variable(
+        vr = 28,
+        name = "cylinder.V_B0",
+        unit = "m3",
+        start = 2e-4,
+        min = 0.0,
+        exclusive_min,
+        max = 100.0,
+        description = "volume of chamber B at y = stroke, hoses included (its smallest)"
+    )]
     pub v_b0: f64,
     /// Internal leakage coefficient [m³/(s·Pa)].
-    #[variable(vr = 32, name = "cylinder.C_leak", unit = "m3/(s.Pa)", start = 2e-13, min = 0.0, max = 1e-6,
-        description = "laminar internal leakage coefficient A -> B across the piston")]
+    #[variable(
+        vr = 32,
+        name = "cylinder.C_leak",
+        unit = "m3/(s.Pa)",
+        start = 2e-13,
+        min = 0.0,
+        max = 1e-6,
+        description = "laminar internal leakage coefficient A -> B across the piston"
+    )]
     pub c_leak: f64,
-    #[variable(vr = 29, name = "cylinder.y_start", unit = "m", start = 0.1, min = 0.0, max = 100.0,
-        description = "initial piston position (0 ... stroke)")]
+    #[variable(
+        vr = 29,
+        name = "cylinder.y_start",
+        unit = "m",
+        start = 0.1,
+        min = 0.0,
+        max = 100.0,
+        description = "initial piston position (0 ... stroke)"
+    )]
     pub y_start: f64,
-    #[variable(vr = 30, name = "cylinder.p_A_start", unit = "Pa", start = 1e5, min = 1e-3, max = 1e9,
-        description = "initial pressure in chamber A (absolute)")]
+    #[variable(
+        vr = 30,
+        name = "cylinder.p_A_start",
+        unit = "Pa",
+        start = 1e5,
+        min = 1e-3,
+        max = 1e9,
+        description = "initial pressure in chamber A (absolute)"
+    )]
     pub p_a_start: f64,
-    #[variable(vr = 31, name = "cylinder.p_B_start", unit = "Pa", start = 1e5, min = 1e-3, max = 1e9,
-        description = "initial pressure in chamber B (absolute)")]
+    #[variable(
+        vr = 31,
+        name = "cylinder.p_B_start",
+        unit = "Pa",
+        start = 1e5,
+        min = 1e-3,
+        max = 1e9,
+        description = "initial pressure in chamber B (absolute)"
+    )]
     pub p_b_start: f64,
 }
 

@@ -211,8 +211,13 @@ pub fn facts<'a>(variant: Option<&'a VariantDecl>, token: &'a str) -> Facts<'a> 
 /// The GUID of the full FMU or a variant: a hash of what its model description declares.
 fn token_of(variant: Option<&VariantDecl>) -> String {
     let f = facts(variant, "");
-    let listed_reals: Vec<&Variable> = f.variables.iter().filter(|v| listed(variant, v.name)).collect();
-    let listed_enums: Vec<&EnumVariable> = f.enums.iter().filter(|e| listed(variant, e.name)).collect();
+    let listed_reals: Vec<&Variable> = f
+        .variables
+        .iter()
+        .filter(|v| listed(variant, v.name))
+        .collect();
+    let listed_enums: Vec<&EnumVariable> =
+        f.enums.iter().filter(|e| listed(variant, e.name)).collect();
     description::token(&format!(
         "{} {} {} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
         f.model_name,
@@ -239,12 +244,22 @@ pub static VARIANTS: Table<Variant> = LazyLock::new(|| {
             let e = ENUM_VARIABLES
                 .iter()
                 .find(|e| e.name == d.preset_variable)
-                .unwrap_or_else(|| panic!("variant {}: no enumeration {}", d.model_name, d.preset_variable));
+                .unwrap_or_else(|| {
+                    panic!(
+                        "variant {}: no enumeration {}",
+                        d.model_name, d.preset_variable
+                    )
+                });
             let item = e
                 .items
                 .iter()
                 .position(|i| *i == d.preset_item)
-                .unwrap_or_else(|| panic!("variant {}: {} has no item {}", d.model_name, e.name, d.preset_item));
+                .unwrap_or_else(|| {
+                    panic!(
+                        "variant {}: {} has no item {}",
+                        d.model_name, e.name, d.preset_item
+                    )
+                });
             Variant {
                 decl: *d,
                 model_name: d.model_name,
@@ -257,7 +272,9 @@ pub static VARIANTS: Table<Variant> = LazyLock::new(|| {
 });
 
 /// The full FMU's (`None`) or a variant's model description.
-pub fn model_description(variant: Option<&VariantDecl>) -> Result<fmi_schema::fmi2::Fmi2ModelDescription, String> {
+pub fn model_description(
+    variant: Option<&VariantDecl>,
+) -> Result<fmi_schema::fmi2::Fmi2ModelDescription, String> {
     let token = match variant {
         None => INSTANTIATION_TOKEN.clone(),
         Some(d) => token_of(Some(d)),

@@ -17,9 +17,15 @@ pub fn vr(name: &str) -> u32 {
 
 /// A fresh instance of the full FMU (its own GUID, no logger) for `interface`.
 pub fn instantiate(interface: Interface) -> Instance<M> {
-    Instance::<M>::new(interface, M::INSTANTIATION_TOKEN, None, None, false)
-        .map_err(|e| e.1)
-        .expect("instantiate")
+    Instance::<M>::new(
+        interface,
+        M::INSTANTIATION_TOKEN.as_str(),
+        None,
+        None,
+        false,
+    )
+    .map_err(|e| e.1)
+    .expect("instantiate")
 }
 
 pub struct Sim {

@@ -42,9 +42,11 @@ def fmu_path() -> str:
 
 @pytest.fixture(scope="session")
 def model_description(fmu_path):
+    """fmpy's reading, each variable with its declared type's unit, range and nominal."""
     from fmpy import read_model_description
+    from declared import resolve_declared_types
 
-    return read_model_description(fmu_path)
+    return resolve_declared_types(read_model_description(fmu_path))
 
 
 @pytest.fixture(scope="session")

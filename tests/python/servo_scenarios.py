@@ -9,16 +9,10 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
 def _enum_items() -> dict[str, list[str]]:
-    """Enumeration parameter name -> its items in order (value 1, 2, ...), from variables.txt."""
-    types, params = {}, {}
-    for line in (ROOT / "modelDescription" / "variables.txt").read_text(encoding="utf-8").splitlines():
-        if line.startswith("enum "):
-            name, items = line[len("enum "):].split("=", 1)
-            types[name.strip()] = [i.split(":", 1)[0].strip() for i in items.split(";")]
-        cells = [c.strip() for c in line.split("|")]
-        if len(cells) > 4 and cells[4].startswith("enum "):
-            params[cells[1]] = cells[4][len("enum "):].strip()
-    return {p: types[t] for p, t in params.items()}
+    """Enumeration parameter name -> its items in order (value 1, 2, ...), as declared."""
+    from declared import enum_items
+
+    return enum_items()
 
 
 def start_values(name: str) -> dict[str, float | int]:

@@ -85,20 +85,24 @@ def _num(text: str):
 def test_every_variable_is_documented_with_its_unit_range_and_start(fmu_files, page):
     root = ET.fromstring(fmu_files["modelDescription.xml"])
     svs = root.find("ModelVariables").findall("ScalarVariable")
+    # A variable's unit and range sit on its declared type (FMI 2.0 TypeDefinitions).
+    types = {t.get("name"): next(iter(t)) for t in root.find("TypeDefinitions").findall("SimpleType")}
     assert len(svs) > 70
     assert set(page.rows) == {sv.get("name") for sv in svs}, "one row per variable, no more"
     for sv in svs:
         name = sv.get("name")
         row = page.rows[name]
         typ = next(iter(sv))
+        declared = types[typ.get("declaredType")]
+        attribute = lambda a: typ.get(a) if typ.get(a) is not None else declared.get(a)
         assert row["name"].strip() == name
         assert int(row["vr"]) == int(sv.get("valueReference")), name
         if typ.tag == "Real":
-            assert row["unit"].strip() == typ.get("unit"), (name, row["unit"], typ.get("unit"))
+            assert row["unit"].strip() == attribute("unit"), (name, row["unit"], attribute("unit"))
         else:
             assert typ.tag == "Integer" and "Integer" in row["2"], name
         for attr in ("min", "max", "start"):
-            want = typ.get(attr)
+            want = attribute(attr)
             got = _num(row[attr])
             if want is None:
                 assert got is None, f"{name}: {attr} documented as {row[attr]!r} but not in the XML"
@@ -109,7 +113,7 @@ def test_every_variable_is_documented_with_its_unit_range_and_start(fmu_files, p
 
 
 def test_exclusive_minimums_are_marked(page):
-    # variables.txt "(0": the XML says min="0", the FMU refuses 0 itself.
+    # An exclusive minimum: the XML says min="0", the FMU refuses 0 itself.
     assert page.rows["valve.Cd"]["min"].strip() == "> 0"
     assert page.rows["cylinder.y_start"]["min"].strip() == "0"
 

@@ -1,7 +1,7 @@
 """The FMU under fmpy: packaging, model description vs binary, default experiment, inputs.
 
 Physics and protocol are asserted with numbers; see docs/model.md for the equations and
-modelDescription/variables.txt for the variables.  Runtime: a few seconds (the plot test
+the declared variables (`servo-fmu variables`).  Runtime: a few seconds (the plot test
 starts plotly's Kaleido renderer, ~1 s).
 """
 
@@ -60,24 +60,27 @@ def _declared_bounds(var):
 
 
 def _variables_txt(repo_root):
-    """modelDescription/variables.txt (the source build.rs generates the XML from) as
-    name -> dict(vr, causality, unit, start, min, max) of the raw fields ("(0" = exclusive 0).
-    A ``state`` line declares two local variables, the state and its derivative ``der(name)``;
-    ``indicator`` lines declare no variable."""
+    """The declared variables (`servo-fmu variables`) as name -> dict(vr, causality, unit,
+    start, min, max) in the old table's text form: "(0" marks an exclusive 0, an enumeration's
+    unit is "enum <Type>" and its start the item's name."""
+    from declared import declarations
+
+    def num(x):
+        return "" if x is None else repr(float(x))
+
     rows = {}
-    for line in (repo_root / "modelDescription" / "variables.txt").read_text().splitlines():
-        line = line.strip()
-        if not line or line.startswith("#") or "|" not in line or line.startswith("indicator "):
+    for d in declarations():
+        if d["type"] == "Integer":
+            rows[d["name"]] = dict(vr=d["vr"], causality=d["causality"], unit=f"enum {d['enumeration']}",
+                                   start=d["items"][d["start"] - 1], min="", max="")
             continue
-        if line.startswith("state "):
-            vr, name, unit, der_unit = [c.strip() for c in line[len("state "):].split("|")][:4]
-            for k, (n, u) in enumerate([(name, unit), (f"der({name})", der_unit)]):
-                rows[n] = dict(vr=int(vr) + k, causality="local", unit=u, start="", min="", max="")
-            continue
-        cols = [c.strip() for c in line.split("|")]
-        if len(cols) >= 8 and cols[0].isdigit():
-            rows[cols[1]] = dict(vr=int(cols[0]), causality=cols[2], unit=cols[4],
-                                 start=cols[5], min=cols[6], max=cols[7])
+        lo = num(d["min"])
+        if d["min_exclusive"]:
+            lo = "(" + ("0" if d["min"] == 0 else lo)
+        elif d["min"] == 0:
+            lo = "0"
+        rows[d["name"]] = dict(vr=d["vr"], causality=d["causality"], unit=d["unit"],
+                               start=num(d["start"]), min=lo, max=num(d["max"]))
     return rows
 
 
@@ -193,7 +196,7 @@ def test_start_values_and_limits_match_the_binary(unzipdir, model_description):
     settable = [v for v in md.modelVariables if v.causality in ("parameter", "input") and v.type == "Real"]
     rows = _variables_txt(pathlib.Path(__file__).resolve().parents[2])
     expected = [n for n, r in rows.items() if r["causality"] in ("parameter", "input") and not r["unit"].startswith("enum")]
-    assert [v.name for v in settable] == expected, "Real parameters+inputs differ from variables.txt"
+    assert [v.name for v in settable] == expected, "Real parameters+inputs differ from the declarations"
     problems = []
     for var in settable:
         start = float(var.start)
@@ -232,7 +235,7 @@ def test_start_values_and_limits_match_the_binary(unzipdir, model_description):
 
 
 def test_exclusive_minimums_are_enforced(unzipdir, model_description, repo_root):
-    """variables.txt's "(0" limits mean strictly > 0 (the XML can only say min="0"): the
+    """Exclusive minimums ("(0") mean strictly > 0 (the XML can only say min="0"): the
     binary refuses exactly 0 for those and accepts exactly 0 where the min is inclusive."""
     limits = {n: row["min"] for n, row in _variables_txt(repo_root).items()}
     md = model_description
@@ -247,7 +250,7 @@ def test_exclusive_minimums_are_enforced(unzipdir, model_description, repo_root)
         fmu.enterInitializationMode()
         for name in exclusive:
             var = by_name[name]
-            assert float(var.min) == 0.0, f"{name}: XML min {var.min}, variables.txt says (0"
+            assert float(var.min) == 0.0, f"{name}: XML min {var.min}, declared exclusive"
             try:
                 fmu.setReal([var.valueReference], [0.0])
                 problems.append(f"{name} = 0 accepted, but its limit is exclusive")
@@ -327,9 +330,10 @@ def test_outputs_are_exactly_the_model_structure_outputs(fmu_path, model_descrip
     assert got == want, f"ModelStructure/Outputs indices {got}, output variables are at {want}"
 
 
-def test_model_description_matches_variables_txt(model_description, repo_root):
-    """The XML is generated from modelDescription/variables.txt: same variables, value
-    references, causalities, units, start values and limits ("(0" -> min="0")."""
+def test_model_description_matches_the_declarations(model_description, repo_root):
+    """fmpy's reading of the packaged XML is, variable for variable, what the Rust sources
+    declare: same variables in the same order, value references, causalities, units, start
+    values and limits (an exclusive 0 -> min="0")."""
     rows = _variables_txt(repo_root)
     md = model_description
     assert [v.name for v in md.modelVariables] == list(rows), "variable list/order differs"
@@ -381,7 +385,7 @@ def test_display_units(model_description):
         if v.unit in want:
             counts[v.unit] += 1
             assert v.displayUnit == want[v.unit][0], f"{v.name} [{v.unit}] displayUnit {v.displayUnit!r}"
-    # as many as variables.txt declares with these units
+    # as many as are declared with these units
     units_txt = [r["unit"] for r in _variables_txt(pathlib.Path(__file__).resolve().parents[2]).values()]
     assert counts == {u: units_txt.count(u) for u in want}, counts
 

@@ -257,7 +257,9 @@ fn enum_vr(name: &str) -> u32 {
         .vr
 }
 
-const VR_Y: u32 = variables::vr::Y as u32;
+/// The value reference of the output y (the bench reads only it).
+static VR_Y: std::sync::LazyLock<u32> =
+    std::sync::LazyLock::new(|| variables::real_vr("y").expect("the output y"));
 
 /// An instance through `api`, set up, parameterised and initialized.
 fn instantiate(api: &Api, cfg: &Cfg, name: &str) -> Comp {
@@ -269,7 +271,7 @@ fn instantiate(api: &Api, cfg: &Cfg, name: &str) -> Comp {
         component_environment: std::ptr::null_mut(),
     };
     let name = CString::new(name).unwrap();
-    let guid = CString::new(variables::INSTANTIATION_TOKEN).unwrap();
+    let guid = CString::new(variables::INSTANTIATION_TOKEN.as_str()).unwrap();
     // SAFETY: FMI 2.0 calls with valid pointers; the callback struct is copied by the FMU.
     unsafe {
         let c = (api.instantiate)(name.as_ptr(), 1, guid.as_ptr(), std::ptr::null(), &cb, 0, 0);
@@ -306,7 +308,7 @@ fn run_api(api: &Api, cfg: &Cfg, traj: &mut Vec<f64>, mut per_step: Option<&mut 
     let mut y = 0.0;
     // SAFETY: valid instance and one-element arrays.
     unsafe {
-        ok((api.get_real)(c, &VR_Y, 1, &mut y), "fmi2GetReal");
+        ok((api.get_real)(c, &*VR_Y, 1, &mut y), "fmi2GetReal");
         traj.push(y);
         for k in 0..n {
             let t = k as f64 * cfg.h;
@@ -321,7 +323,7 @@ fn run_api(api: &Api, cfg: &Cfg, traj: &mut Vec<f64>, mut per_step: Option<&mut 
                 }
                 None => ok((api.do_step)(c, t, cfg.h, 1), "fmi2DoStep"),
             }
-            ok((api.get_real)(c, &VR_Y, 1, &mut y), "fmi2GetReal");
+            ok((api.get_real)(c, &*VR_Y, 1, &mut y), "fmi2GetReal");
             traj.push(y);
         }
         ok((api.terminate)(c), "fmi2Terminate");
@@ -372,7 +374,7 @@ fn run_rlib(
     let t0 = Instant::now();
     let mut inst = rlib_instance(cfg);
     let mut y = [0.0];
-    inst.get_real(&[VR_Y], &mut y);
+    inst.get_real(&[*VR_Y], &mut y);
     traj.push(y[0]);
     for k in 0..n {
         let t = k as f64 * cfg.h;
@@ -382,7 +384,7 @@ fn run_rlib(
         if inst.do_step(t, cfg.h) != Status::Ok {
             die(&format!("do_step failed at t = {t}"));
         }
-        inst.get_real(&[VR_Y], &mut y);
+        inst.get_real(&[*VR_Y], &mut y);
         traj.push(y[0]);
         let st = inst.model().expect("model").stats();
         steps_trace.push(st.steps as f64);
@@ -405,7 +407,7 @@ fn run_rk4(cfg: &Cfg, sub: usize, traj: &mut Vec<f64>) -> (f64, u64) {
     let mut sys = model.sys.clone();
     let mut x = model.x;
     let mut reals = cfg.start_reals();
-    let motion = sys.p.motion_input;
+    let motion = sys.p.motion_input();
     let y_of = |x: &[f64; N_STATES]| x[servo_cylinder::model::Y];
     traj.push(y_of(&x));
     let dt = cfg.h / sub as f64;
@@ -426,13 +428,7 @@ fn run_rk4(cfg: &Cfg, sub: usize, traj: &mut Vec<f64>) -> (f64, u64) {
         // fields set one by one so that new ones keep their initialized values.
         let mut track: InputTrack = sys.inputs;
         track.t0 = t;
-        track.value.u = r[variables::vr::U];
-        track.value.f_ext = r[variables::vr::F_EXT];
-        track.value.p_s = r[variables::vr::P_S];
-        track.value.p_t = r[variables::vr::P_T];
-        track.value.y_ref = r[variables::vr::Y_REF];
-        track.value.y_in = r[variables::vr::Y_IN];
-        track.value.v_in = r[variables::vr::V_IN];
+        track.value = Inputs::gather(r);
         track.rate = Inputs::default();
         sys.inputs = track;
         let _ = sys.settle(t, &mut x);
@@ -539,9 +535,9 @@ fn parse_args() -> Args {
         cfg: Cfg {
             reals: vec![],
             ints: vec![],
-            rtol: variables::DEFAULT_TOLERANCE,
-            h: variables::DEFAULT_STEP_SIZE,
-            t_end: variables::DEFAULT_STOP_TIME,
+            rtol: variables::DEFAULT_EXPERIMENT.tolerance,
+            h: variables::DEFAULT_EXPERIMENT.step_size,
+            t_end: variables::DEFAULT_EXPERIMENT.stop_time,
             input: InputPlan::Const,
         },
         reps: 1,
@@ -637,8 +633,10 @@ fn main() {
         // modelDescription.xml of the linked crate (for packaging when the bin cannot build).
         "md" => {
             let path = a.out.as_deref().unwrap_or_else(|| die("md --out FILE"));
-            std::fs::write(path, variables::MODEL_DESCRIPTION_XML).unwrap();
-            writeln!(out, "{{\"guid\":\"{}\"}}", variables::INSTANTIATION_TOKEN).unwrap();
+            let md = variables::model_description(None).unwrap_or_else(|e| die(&e));
+            let xml = servo_cylinder::fmi2::description::to_xml(&md).unwrap_or_else(|e| die(&e));
+            std::fs::write(path, xml).unwrap();
+            writeln!(out, "{{\"guid\":\"{}\"}}", variables::INSTANTIATION_TOKEN.as_str()).unwrap();
         }
         // Timed whole runs through the C ABI of a dlopen'ed .so.
         "cabi" => {
@@ -817,7 +815,7 @@ fn main() {
                     let t0 = Instant::now();
                     for _ in 0..a.n {
                         ok((api.set_real)(c, &vu, 1, &u_now), "fmi2SetReal");
-                        ok((api.get_real)(c, &VR_Y, 1, &mut y), "fmi2GetReal");
+                        ok((api.get_real)(c, &*VR_Y, 1, &mut y), "fmi2GetReal");
                     }
                     pair.push(t0.elapsed().as_secs_f64() * 1e9 / a.n as f64);
                 }

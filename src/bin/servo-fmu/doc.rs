@@ -224,15 +224,9 @@ variables); set them with <code>fmi2SetInteger</code> before initialization ends
     );
     table_head(&mut o);
     for e in enums {
-        let items: Vec<String> = e
-            .items
-            .iter()
-            .enumerate()
-            .map(|(k, n)| format!("{} = <code>{}</code>", k + 1, escape(n)))
-            .collect();
         o.push_str(&format!(
             "<tr id=\"{}\"><td class=\"name\"><code>{}</code></td><td class=\"vr\">{}</td><td>Integer ({})</td><td>fixed</td>\
-<td class=\"unit\">1</td><td></td><td class=\"start\">{} (<code>{}</code>)</td><td class=\"min\">1</td><td class=\"max\">{}</td><td>{}<br>items: {}</td></tr>\n",
+<td class=\"unit\">1</td><td></td><td class=\"start\">{} (<code>{}</code>)</td><td class=\"min\">1</td><td class=\"max\">{}</td><td>{}</td></tr>\n",
             escape(&row_id(e.name)),
             escape(e.name),
             e.vr,
@@ -240,8 +234,7 @@ variables); set them with <code>fmi2SetInteger</code> before initialization ends
             e.start,
             escape(e.items[(e.start - 1) as usize]),
             e.items.len(),
-            escape(e.description),
-            items.join(", ")
+            escape(&servo_cylinder::fmi2::description::enum_description(e)),
         ));
     }
     o.push_str("</tbody></table>\n");

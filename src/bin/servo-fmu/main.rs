@@ -8,13 +8,15 @@ mod plot;
 mod run;
 mod scenario;
 
+#![deny(unsafe_code)]
+
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use servo_cylinder::fmi2::{Causality, Model};
 use fmi_schema::fmi2::Fmi2ModelDescription;
 use servo_cylinder::fmi2::declare::Enumeration;
 use servo_cylinder::fmi2::description::to_xml;
+use servo_cylinder::fmi2::{Causality, Model};
 use servo_cylinder::model::params::{Control, Supply};
 use servo_cylinder::model::variables::{self, enum_vr, real_vr};
 use servo_cylinder::ExportedModel;
@@ -49,6 +51,8 @@ usage:
   cargo fmu show NAME             print a shipped scenario's TOML (a start for your own file)
   cargo fmu doc [--out FILE]      write the FMU's documentation/index.html (default: stdout)
   cargo fmu --variables-md        print the README's variable table
+  cargo fmu variables             print every declared variable as JSON (name, value reference,
+                                  unit, start, range, description, enumeration items)
   cargo fmu model-description     write each FMU's modelDescription.xml into modelDescription/
                                   (the checked-in copies a test compares with the declarations)
 
@@ -142,6 +146,61 @@ fn write_model_descriptions(dir: &Path) -> Result<(), String> {
         say!("model description: {}", path.display());
     }
     Ok(())
+}
+
+/// The declared variables as JSON, in the model description's order: what `cargo fmu
+/// variables` prints for scripts and the tests (name look-ups, units, ranges, items).
+fn variables_json() -> String {
+    use servo_cylinder::fmi2::description::enum_description;
+    use servo_cylinder::fmi2::Causality as C;
+    let lim = |x: f64| {
+        if x.is_finite() {
+            serde_json::json!(x)
+        } else {
+            serde_json::Value::Null
+        }
+    };
+    let mut rows: Vec<serde_json::Value> = ExportedModel::VARIABLES
+        .iter()
+        .map(|v| {
+            let state = ExportedModel::STATES.iter().find(|s| s.vr == v.vr);
+            serde_json::json!({
+                "name": v.name,
+                "vr": v.vr,
+                "type": "Real",
+                "causality": match v.causality {
+                    C::Input => "input",
+                    C::Output => "output",
+                    C::Parameter => "parameter",
+                    C::Local => "local",
+                },
+                "variability": format!("{:?}", v.variability).to_lowercase(),
+                "unit": v.unit,
+                "start": matches!(v.causality, C::Input | C::Parameter).then_some(v.start),
+                "min": lim(v.min),
+                "min_exclusive": v.min_exclusive,
+                "max": lim(v.max),
+                "nominal": state.map(|s| s.nominal),
+                "description": v.description,
+            })
+        })
+        .collect();
+    rows.extend(ExportedModel::ENUM_VARIABLES.iter().map(|e| {
+        serde_json::json!({
+            "name": e.name,
+            "vr": e.vr,
+            "type": "Integer",
+            "causality": "parameter",
+            "variability": "fixed",
+            "enumeration": e.type_name,
+            "items": e.items,
+            "start": e.start,
+            "min": 1,
+            "max": e.items.len(),
+            "description": enum_description(e),
+        })
+    }));
+    serde_json::to_string_pretty(&rows).unwrap_or_default()
 }
 
 /// What `run` was asked for.
@@ -374,8 +433,8 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.iter().any(|a| a == "--variables-md") {
         put(&servo_cylinder::fmi2::variables_markdown(
-            &ExportedModel::VARIABLES,
-            &ExportedModel::ENUM_VARIABLES,
+            ExportedModel::VARIABLES,
+            ExportedModel::ENUM_VARIABLES,
         ));
         return;
     }
@@ -401,6 +460,10 @@ fn main() {
             Some(n) => show(n),
             None => Err("show: which scenario?".into()),
         },
+        "variables" => {
+            put(&variables_json());
+            Ok(())
+        }
         "model-description" => {
             let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("modelDescription");
             write_model_descriptions(&dir)

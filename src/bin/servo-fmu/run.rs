@@ -211,7 +211,7 @@ pub fn run(s: &Scenario, progress: bool) -> Result<Results, String> {
     });
     let mut inst = Instance::<ExportedModel>::new(
         Interface::CoSimulation,
-        ExportedModel::INSTANTIATION_TOKEN,
+        ExportedModel::INSTANTIATION_TOKEN.as_str(),
         None,
         Some(sink),
         false,

@@ -19,38 +19,85 @@
 //! Inverting the flow figures uses the model's own edge law ([`SpoolValve::flows`], with its
 //! laminar transition and clearance), so datasheet → geometry → datasheet is exact.
 
-use fmu_derive::Variables;
 use super::{bisect, Ports};
 use crate::components::orifice::Orifice;
 use crate::components::spool_dynamics::SpoolDynamics;
 use crate::components::spool_valve::SpoolValve;
+use fmu_derive::Variables;
 
 /// What a servovalve datasheet gives.
 #[derive(Clone, Copy, Debug, PartialEq, Variables)]
 pub struct Datasheet {
     /// Rated flow Q_N through the A side at rated current [m³/s].
-    #[variable(vr = 140, name = "valve.Q_nom", unit = "m3/s", start = 6.33333333333333e-4, min = 0.0, exclusive_min, max = 1.0,
-        description = "datasheet: rated flow Q_N into A at full command with the rated drop valve.dp_nom shared by the two lands; Q = Q_N sqrt(dp/dp_nom)")]
+    #[variable(
+        vr = 140,
+        name = "valve.Q_nom",
+        unit = "m3/s",
+        start = 6.33333333333333e-4,
+        min = 0.0,
+        exclusive_min,
+        max = 1.0,
+        description = "datasheet: rated flow Q_N into A at full command with the rated drop valve.dp_nom shared by the two lands; Q = Q_N sqrt(dp/dp_nom)"
+    )]
     pub q_nom: f64,
     /// Rated valve drop ΔP_N over both lands (70 bar in the Moog catalogues) \[Pa\].
-    #[variable(vr = 141, name = "valve.dp_nom", unit = "Pa", start = 70e5, min = 0.0, exclusive_min, max = 1e9,
-        description = "datasheet: rated valve drop over both lands (70 bar in the Moog catalogues)")]
+    #[variable(
+        vr = 141,
+        name = "valve.dp_nom",
+        unit = "Pa",
+        start = 70e5,
+        min = 0.0,
+        exclusive_min,
+        max = 1e9,
+        description = "datasheet: rated valve drop over both lands (70 bar in the Moog catalogues)"
+    )]
     pub dp_nom: f64,
     /// Null leakage P→T with A, B blocked at supply `p_leak` [m³/s].
-    #[variable(vr = 142, name = "valve.Q_leak", unit = "m3/s", start = 2.5e-5, min = 0.0, max = 1.0,
-        description = "datasheet: null leakage P->T with the spool centred and A, B blocked, at supply valve.p_leak")]
+    #[variable(
+        vr = 142,
+        name = "valve.Q_leak",
+        unit = "m3/s",
+        start = 2.5e-5,
+        min = 0.0,
+        max = 1.0,
+        description = "datasheet: null leakage P->T with the spool centred and A, B blocked, at supply valve.p_leak"
+    )]
     pub q_leak: f64,
     /// Supply pressure of the leakage figure (tank at 0) \[Pa\].
-    #[variable(vr = 143, name = "valve.p_leak", unit = "Pa", start = 210e5, min = 0.0, exclusive_min, max = 1e9,
-        description = "datasheet: supply pressure of the null-leakage figure (tank at 0)")]
+    #[variable(
+        vr = 143,
+        name = "valve.p_leak",
+        unit = "Pa",
+        start = 210e5,
+        min = 0.0,
+        exclusive_min,
+        max = 1e9,
+        description = "datasheet: supply pressure of the null-leakage figure (tank at 0)"
+    )]
     pub p_leak: f64,
     /// Frequency of −90° phase of spool position over command \[Hz\].
-    #[variable(vr = 144, name = "valve.f_90", unit = "Hz", start = 80.0, min = 0.0, exclusive_min, max = 1e5,
-        description = "datasheet: frequency of -90 deg phase of spool position over command (= the spool's natural frequency)")]
+    #[variable(
+        vr = 144,
+        name = "valve.f_90",
+        unit = "Hz",
+        start = 80.0,
+        min = 0.0,
+        exclusive_min,
+        max = 1e5,
+        description = "datasheet: frequency of -90 deg phase of spool position over command (= the spool's natural frequency)"
+    )]
     pub f_90: f64,
     /// Frequency where the amplitude ratio falls to −3 dB \[Hz\].
-    #[variable(vr = 145, name = "valve.f_3dB", unit = "Hz", start = 82.0, min = 0.0, exclusive_min, max = 1e5,
-        description = "datasheet: frequency where the spool's amplitude ratio falls to -3 dB (sets the damping ratio; 0 < f_3dB/f_90 < 1.554)")]
+    #[variable(
+        vr = 145,
+        name = "valve.f_3dB",
+        unit = "Hz",
+        start = 82.0,
+        min = 0.0,
+        exclusive_min,
+        max = 1e5,
+        description = "datasheet: frequency where the spool's amplitude ratio falls to -3 dB (sets the damping ratio; 0 < f_3dB/f_90 < 1.554)"
+    )]
     pub f_3db: f64,
     /// Rated current \[A\]: u = i / i_N.
     #[internal]

@@ -36,14 +36,14 @@
 //! at rated current on an unloaded actuator), ±0.5 mm stops, jet angle 69°, damping length
 //! 10 mm.
 
-use fmu_derive::Variables;
-use crate::components::chamber::Fluid;
 use super::solenoid_valve::sqrt_cusp;
 use super::{bisect, stop_events, stop_settle, Ports, ValveDynamics, ValveModel};
 use crate::ad::Real;
+use crate::components::chamber::Fluid;
 use crate::components::orifice::Orifice;
 use crate::components::spool_dynamics::SpoolMode;
 use crate::components::spool_valve::{PortFlows, SpoolValve};
+use fmu_derive::Variables;
 
 pub const THETA: usize = 0;
 pub const OMEGA: usize = 1;
@@ -58,31 +58,77 @@ pub const V_B: usize = 7;
 #[derive(Clone, Copy, Debug, Variables)]
 pub struct TorqueMotor {
     /// Torque constant K_i [N·m/A].
-    #[variable(vr = 161, name = "valve.ehsv.K_i", unit = "N.m/A", start = 2.0, min = 0.0, exclusive_min, max = 1e6,
-        description = "ehsv: torque constant of the torque motor (seed 001 eq. 3.1)")]
+    #[variable(
+        vr = 161,
+        name = "valve.ehsv.K_i",
+        unit = "N.m/A",
+        start = 2.0,
+        min = 0.0,
+        exclusive_min,
+        max = 1e6,
+        description = "ehsv: torque constant of the torque motor (seed 001 eq. 3.1)"
+    )]
     pub k_i: f64,
     /// Magnetic (negative) stiffness K_m [N·m/rad].
-    #[variable(vr = 162, name = "valve.ehsv.K_m", unit = "N.m/rad", start = 2.0, min = 0.0, max = 1e6,
-        description = "ehsv: magnetic (negative) stiffness of the torque motor (below valve.ehsv.K_a)")]
+    #[variable(
+        vr = 162,
+        name = "valve.ehsv.K_m",
+        unit = "N.m/rad",
+        start = 2.0,
+        min = 0.0,
+        max = 1e6,
+        description = "ehsv: magnetic (negative) stiffness of the torque motor (below valve.ehsv.K_a)"
+    )]
     pub k_m: f64,
     /// Flexure-tube stiffness K_a [N·m/rad].
-    #[variable(vr = 163, name = "valve.ehsv.K_a", unit = "N.m/rad", start = 4.0, min = 0.0, exclusive_min, max = 1e6,
-        description = "ehsv: flexure-tube stiffness")]
+    #[variable(
+        vr = 163,
+        name = "valve.ehsv.K_a",
+        unit = "N.m/rad",
+        start = 4.0,
+        min = 0.0,
+        exclusive_min,
+        max = 1e6,
+        description = "ehsv: flexure-tube stiffness"
+    )]
     pub k_a: f64,
     /// Armature-flapper inertia J_a [kg·m²].
-    #[variable(vr = 164, name = "valve.ehsv.J_a", unit = "kg.m2", start = 4e-7, min = 0.0, exclusive_min, max = 1.0,
-        description = "ehsv: armature-flapper inertia")]
+    #[variable(
+        vr = 164,
+        name = "valve.ehsv.J_a",
+        unit = "kg.m2",
+        start = 4e-7,
+        min = 0.0,
+        exclusive_min,
+        max = 1.0,
+        description = "ehsv: armature-flapper inertia"
+    )]
     pub j_a: f64,
     /// Armature damping B_a [N·m·s/rad].
-    #[variable(vr = 165, name = "valve.ehsv.B_a", unit = "N.m.s/rad", start = 1.25e-3, min = 0.0, max = 1e3,
-        description = "ehsv: armature damping")]
+    #[variable(
+        vr = 165,
+        name = "valve.ehsv.B_a",
+        unit = "N.m.s/rad",
+        start = 1.25e-3,
+        min = 0.0,
+        max = 1e3,
+        description = "ehsv: armature damping"
+    )]
     pub b_a: f64,
     /// Pivot-to-nozzle length r \[m\].
     #[internal]
     pub r: f64,
     /// Rated current \[A\]: u = Δi / i_rated.
-    #[variable(vr = 160, name = "valve.ehsv.i_rated", unit = "A", start = 3e-3, min = 0.0, exclusive_min, max = 100.0,
-        description = "ehsv: rated current; the torque-motor current is u * i_rated")]
+    #[variable(
+        vr = 160,
+        name = "valve.ehsv.i_rated",
+        unit = "A",
+        start = 3e-3,
+        min = 0.0,
+        exclusive_min,
+        max = 100.0,
+        description = "ehsv: rated current; the torque-motor current is u * i_rated"
+    )]
     pub i_rated: f64,
 }
 
@@ -113,20 +159,51 @@ pub struct BoostSpool {
     #[internal]
     pub a_s: f64,
     /// Mass m_s \[kg\].
-    #[variable(vr = 167, name = "valve.ehsv.m_s", unit = "kg", start = 5e-3, min = 0.0, exclusive_min, max = 100.0,
-        description = "ehsv: mass of each spool")]
+    #[variable(
+        vr = 167,
+        name = "valve.ehsv.m_s",
+        unit = "kg",
+        start = 5e-3,
+        min = 0.0,
+        exclusive_min,
+        max = 100.0,
+        description = "ehsv: mass of each spool"
+    )]
     pub m_s: f64,
     /// Each of the two centring springs k_s [N/m].
-    #[variable(vr = 166, name = "valve.ehsv.k_s", unit = "N/m", start = 50e3, min = 0.0, exclusive_min, max = 1e9,
-        description = "ehsv: each spool's centring spring (2 k_s per spool, seed 001 eq. 3.9)")]
+    #[variable(
+        vr = 166,
+        name = "valve.ehsv.k_s",
+        unit = "N/m",
+        start = 50e3,
+        min = 0.0,
+        exclusive_min,
+        max = 1e9,
+        description = "ehsv: each spool's centring spring (2 k_s per spool, seed 001 eq. 3.9)"
+    )]
     pub k_s: f64,
     /// Viscous damping B_s [N·s/m].
-    #[variable(vr = 168, name = "valve.ehsv.b_s", unit = "N.s/m", start = 20.0, min = 0.0, max = 1e9,
-        description = "ehsv: viscous damping of each spool")]
+    #[variable(
+        vr = 168,
+        name = "valve.ehsv.b_s",
+        unit = "N.s/m",
+        start = 20.0,
+        min = 0.0,
+        max = 1e9,
+        description = "ehsv: viscous damping of each spool"
+    )]
     pub b_s: f64,
     /// Stop \[m\].
-    #[variable(vr = 169, name = "valve.ehsv.x_max", unit = "m", start = 5e-4, min = 0.0, exclusive_min, max = 0.1,
-        description = "ehsv: stop of each spool")]
+    #[variable(
+        vr = 169,
+        name = "valve.ehsv.x_max",
+        unit = "m",
+        start = 5e-4,
+        min = 0.0,
+        exclusive_min,
+        max = 0.1,
+        description = "ehsv: stop of each spool"
+    )]
     pub x_max: f64,
     /// Jet angle θ_f \[rad\].
     #[internal]
@@ -149,8 +226,17 @@ pub struct Ehsv {
     pub spool: BoostSpool,
     /// Metering edges of both spools: w_a is each spool's width; the laps and c_r apply to
     /// both (w_b is not used).
-    #[variable(vr = 170, name = "valve.ehsv.w", unit = "m", start = 6e-3, min = 0.0, exclusive_min, max = 10.0, targets(w_a, w_b),
-        description = "ehsv: port width of each spool's edges")]
+    #[variable(
+        vr = 170,
+        name = "valve.ehsv.w",
+        unit = "m",
+        start = 6e-3,
+        min = 0.0,
+        exclusive_min,
+        max = 10.0,
+        targets(w_a, w_b),
+        description = "ehsv: port width of each spool's edges"
+    )]
     pub stage: SpoolValve,
     /// Stop modes of spool A and spool B.
     #[internal]

@@ -12,11 +12,11 @@
 //! reference is sign(u)·(d + (1 − d)|u|)·x_max, made continuous through a small linear band
 //! |u| < u_ε around zero so a closed loop does not chatter on the jump.
 
-use fmu_derive::Variables;
 use super::{main_stage_flows, Ports, ValveDynamics, ValveModel};
 use crate::ad::Real;
 use crate::components::spool_dynamics::{SpoolDynamics, SpoolMode};
 use crate::components::spool_valve::{PortFlows, SpoolValve};
+use fmu_derive::Variables;
 
 /// A four-edge main stage behind a second-order position-controlled spool.
 #[derive(Clone, Copy, Debug, Default, Variables)]
@@ -27,12 +27,26 @@ pub struct ProportionalValve {
     #[internal]
     pub spool: SpoolDynamics,
     /// Deadband as a fraction of the full command \[1\] (seed 000: 0.10–0.15; 0 = servovalve).
-    #[variable(vr = 146, name = "valve.proportional.deadband", unit = "1", start = 0.12, min = 0.0, max = 0.99,
-        description = "proportional: deadband as a fraction of the full command (seed 000 section 2.3: 10 to 15 %); all four edges overlap by deadband * valve.x_max")]
+    #[variable(
+        vr = 146,
+        name = "valve.proportional.deadband",
+        unit = "1",
+        start = 0.12,
+        min = 0.0,
+        max = 0.99,
+        description = "proportional: deadband as a fraction of the full command (seed 000 section 2.3: 10 to 15 %); all four edges overlap by deadband * valve.x_max"
+    )]
     pub deadband: f64,
     /// Half-width u_ε of the continuous band of the deadband jump \[1\]; 0 = no compensation.
-    #[variable(vr = 147, name = "valve.proportional.u_eps", unit = "1", start = 0.0, min = 0.0, max = 1.0,
-        description = "proportional: half-width of the linear band of the deadband jump (the command is shifted past the overlap beyond it); 0 = no compensation")]
+    #[variable(
+        vr = 147,
+        name = "valve.proportional.u_eps",
+        unit = "1",
+        start = 0.0,
+        min = 0.0,
+        max = 1.0,
+        description = "proportional: half-width of the linear band of the deadband jump (the command is shifted past the overlap beyond it); 0 = no compensation"
+    )]
     pub u_eps: f64,
     #[internal]
     pub mode: SpoolMode,

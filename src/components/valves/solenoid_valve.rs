@@ -18,13 +18,13 @@
 //! that seed-models.md §2 C13 calls usual; damping lengths of opposite sign and equal size, so
 //! (2.7c) holds and the transient flow force cancels at equal drops.
 
-use fmu_derive::Variables;
-use crate::components::chamber::Fluid;
 use super::{bisect, main_stage_flows, stop_events, stop_settle, Ports, ValveDynamics, ValveModel};
 use crate::ad::Real;
+use crate::components::chamber::Fluid;
 use crate::components::orifice::Orifice;
 use crate::components::spool_dynamics::SpoolMode;
 use crate::components::spool_valve::{PortFlows, SpoolValve};
+use fmu_derive::Variables;
 
 /// Permeability of air μ_a ≈ μ0 [H/m].
 pub const MU_0: f64 = 4e-7 * std::f64::consts::PI;
@@ -33,24 +33,64 @@ pub const MU_0: f64 = 4e-7 * std::f64::consts::PI;
 #[derive(Clone, Copy, Debug, Variables)]
 pub struct Solenoid {
     /// Coil turns N \[1\].
-    #[variable(vr = 150, name = "valve.solenoid.N", unit = "1", start = 1500.0, min = 0.0, exclusive_min, max = 1e6,
-        description = "solenoid: coil turns")]
+    #[variable(
+        vr = 150,
+        name = "valve.solenoid.N",
+        unit = "1",
+        start = 1500.0,
+        min = 0.0,
+        exclusive_min,
+        max = 1e6,
+        description = "solenoid: coil turns"
+    )]
     pub turns: f64,
     /// Air-gap area A_a \[m²\].
-    #[variable(vr = 151, name = "valve.solenoid.A", unit = "m2", start = 1.5e-4, min = 0.0, exclusive_min, max = 1.0,
-        description = "solenoid: air-gap (pole) area")]
+    #[variable(
+        vr = 151,
+        name = "valve.solenoid.A",
+        unit = "m2",
+        start = 1.5e-4,
+        min = 0.0,
+        exclusive_min,
+        max = 1.0,
+        description = "solenoid: air-gap (pole) area"
+    )]
     pub area: f64,
     /// Gap at the centred armature g0 \[m\].
-    #[variable(vr = 152, name = "valve.solenoid.g0", unit = "m", start = 3e-3, min = 0.0, exclusive_min, max = 0.1,
-        description = "solenoid: air gap at the centred armature (above valve.solenoid.x_max)")]
+    #[variable(
+        vr = 152,
+        name = "valve.solenoid.g0",
+        unit = "m",
+        start = 3e-3,
+        min = 0.0,
+        exclusive_min,
+        max = 0.1,
+        description = "solenoid: air gap at the centred armature (above valve.solenoid.x_max)"
+    )]
     pub g0: f64,
     /// Coil resistance R \[Ω\].
-    #[variable(vr = 148, name = "valve.solenoid.R", unit = "Ohm", start = 24.0, min = 0.0, exclusive_min, max = 1e6,
-        description = "solenoid: coil resistance (each coil)")]
+    #[variable(
+        vr = 148,
+        name = "valve.solenoid.R",
+        unit = "Ohm",
+        start = 24.0,
+        min = 0.0,
+        exclusive_min,
+        max = 1e6,
+        description = "solenoid: coil resistance (each coil)"
+    )]
     pub r_coil: f64,
     /// Coil inductance L \[H\].
-    #[variable(vr = 149, name = "valve.solenoid.L", unit = "H", start = 0.14, min = 0.0, exclusive_min, max = 1e3,
-        description = "solenoid: coil inductance, constant (seed 000 eq. 2.13a)")]
+    #[variable(
+        vr = 149,
+        name = "valve.solenoid.L",
+        unit = "H",
+        start = 0.14,
+        min = 0.0,
+        exclusive_min,
+        max = 1e3,
+        description = "solenoid: coil inductance, constant (seed 000 eq. 2.13a)"
+    )]
     pub l_coil: f64,
 }
 
@@ -114,36 +154,91 @@ pub struct FlowForce {
 
 #[derive(Clone, Copy, Debug, Variables)]
 pub struct SolenoidValve {
-    #[variable(vr = 159, name = "valve.solenoid.w", unit = "m", start = 4e-3, min = 0.0, exclusive_min, max = 10.0, targets(w_a, w_b),
-        description = "solenoid: port width of all four edges")]
+    #[variable(
+        vr = 159,
+        name = "valve.solenoid.w",
+        unit = "m",
+        start = 4e-3,
+        min = 0.0,
+        exclusive_min,
+        max = 10.0,
+        targets(w_a, w_b),
+        description = "solenoid: port width of all four edges"
+    )]
     pub stage: SpoolValve,
     #[nested]
     pub solenoid: Solenoid,
     #[internal]
     pub drive: Drive,
     /// Bias voltage on both coils of the bi-solenoid drive \[V\].
-    #[variable(vr = 154, name = "valve.solenoid.V_bias", unit = "V", start = 12.0, min = 0.0, max = 1e4,
-        description = "solenoid: bias voltage on both coils (seed 000 Fig. 2.6a)")]
+    #[variable(
+        vr = 154,
+        name = "valve.solenoid.V_bias",
+        unit = "V",
+        start = 12.0,
+        min = 0.0,
+        max = 1e4,
+        description = "solenoid: bias voltage on both coils (seed 000 Fig. 2.6a)"
+    )]
     pub v_bias: f64,
     /// Amplifier voltage at full command \[V\].
-    #[variable(vr = 153, name = "valve.solenoid.V_max", unit = "V", start = 12.0, min = 0.0, exclusive_min, max = 1e4,
-        description = "solenoid: amplifier voltage swing at full command, V_1,2 = V_bias +- u V_max")]
+    #[variable(
+        vr = 153,
+        name = "valve.solenoid.V_max",
+        unit = "V",
+        start = 12.0,
+        min = 0.0,
+        exclusive_min,
+        max = 1e4,
+        description = "solenoid: amplifier voltage swing at full command, V_1,2 = V_bias +- u V_max"
+    )]
     pub v_max: f64,
     /// Spool and armature mass m_a \[kg\].
-    #[variable(vr = 155, name = "valve.solenoid.m", unit = "kg", start = 0.05, min = 0.0, exclusive_min, max = 100.0,
-        description = "solenoid: spool and armature mass")]
+    #[variable(
+        vr = 155,
+        name = "valve.solenoid.m",
+        unit = "kg",
+        start = 0.05,
+        min = 0.0,
+        exclusive_min,
+        max = 100.0,
+        description = "solenoid: spool and armature mass"
+    )]
     pub mass: f64,
     /// Both centring springs together k_s [N/m].
-    #[variable(vr = 156, name = "valve.solenoid.k_s", unit = "N/m", start = 20e3, min = 0.0, exclusive_min, max = 1e9,
-        description = "solenoid: both centring springs together")]
+    #[variable(
+        vr = 156,
+        name = "valve.solenoid.k_s",
+        unit = "N/m",
+        start = 20e3,
+        min = 0.0,
+        exclusive_min,
+        max = 1e9,
+        description = "solenoid: both centring springs together"
+    )]
     pub k_s: f64,
     /// Viscous damping [N·s/m].
-    #[variable(vr = 157, name = "valve.solenoid.b", unit = "N.s/m", start = 40.0, min = 0.0, max = 1e9,
-        description = "solenoid: viscous damping of the spool")]
+    #[variable(
+        vr = 157,
+        name = "valve.solenoid.b",
+        unit = "N.s/m",
+        start = 40.0,
+        min = 0.0,
+        max = 1e9,
+        description = "solenoid: viscous damping of the spool"
+    )]
     pub b: f64,
     /// Stop \[m\]; below g0 so a gap never closes.
-    #[variable(vr = 158, name = "valve.solenoid.x_max", unit = "m", start = 1e-3, min = 0.0, exclusive_min, max = 0.1,
-        description = "solenoid: spool stop (below valve.solenoid.g0)")]
+    #[variable(
+        vr = 158,
+        name = "valve.solenoid.x_max",
+        unit = "m",
+        start = 1e-3,
+        min = 0.0,
+        exclusive_min,
+        max = 0.1,
+        description = "solenoid: spool stop (below valve.solenoid.g0)"
+    )]
     pub x_max: f64,
     #[internal]
     pub flow_force: FlowForce,

@@ -9,11 +9,11 @@
 
 pub mod valve;
 
-use fmu_derive::Enumeration;
-use valve::PilotOperatedValve;
 use crate::ad::Real;
 use crate::components::chamber::Fluid;
+use fmu_derive::Enumeration;
 use std::f64::consts::PI;
+use valve::PilotOperatedValve;
 
 /// The anti-unloading drive of Fig. 3: supply U_s through FETs while the PWM is high, the
 /// reversed supply through the diodes while low until the current is zero.

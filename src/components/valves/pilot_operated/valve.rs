@@ -20,10 +20,9 @@
 //! States: λ_a, i_da, λ_b, i_db (drives), x_p, v_p (pilot), P_a, P_b (control chambers),
 //! x_m, v_m (main spool), ∫e_x (position PID), ∫e_ia, ∫e_ib (current PIs).
 
-use fmu_derive::Variables;
-use crate::components::chamber::Fluid;
 use super::{ControlChambers, PilotPorts, PilotSpring, PwmDrive, PwmSolenoid};
 use crate::ad::Real;
+use crate::components::chamber::Fluid;
 use crate::components::orifice::Orifice;
 use crate::components::spool_dynamics::SpoolMode;
 use crate::components::spool_valve::{PortFlows, SpoolValve};
@@ -31,6 +30,7 @@ use crate::components::valves::solenoid_valve::{steady_flow_force, FlowForce};
 use crate::components::valves::{
     main_stage_flows, stop_events, stop_settle, Ports, ValveDynamics, ValveModel,
 };
+use fmu_derive::Variables;
 
 pub const LAMBDA_A: usize = 0;
 pub const ID_A: usize = 1;
