@@ -3,12 +3,12 @@
 //! Every run goes through the same generic FMI instance the C ABI drives (instantiate, set up,
 //! set parameters and inputs, initialize, step, read outputs). See `usage()` for the commands.
 
+#![deny(unsafe_code)]
+
 mod doc;
 mod plot;
 mod run;
 mod scenario;
-
-#![deny(unsafe_code)]
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
