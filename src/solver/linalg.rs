@@ -1,172 +1,120 @@
-//! Dense LU with partial pivoting for the small Newton matrices of the integrator.
+//! The LU of the integrator's small Newton matrices: nalgebra's LU with partial pivoting, on a
+//! fixed-size matrix of the size of the block being factored.
 
-/// Evaluates `$call` with `$k` bound to the block size `$n`, in a copy of its own for each size
-/// up to 16 (the loop bounds then known to the compiler: at the sizes of the integrator's
-/// blocks the loops' bookkeeping, not the arithmetic, costs the most), with the run-time value
-/// beyond.
-macro_rules! by_block_size {
-    ($n:expr, |$k:ident| $call:expr) => {
-        by_block_size!(@ $n, $k, $call, 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16)
-    };
-    (@ $n:expr, $k:ident, $call:expr, $($size:literal)*) => {
-        match $n {
-            $($size => {
-                let $k = $size;
-                $call
-            })*
-            $k => $call,
+use nalgebra::{Const, SMatrix, SVector, LU};
+
+/// The largest block [`Lu`] factors. nalgebra's fixed-size LU takes its size as a type, and the
+/// integrator packs W to the moving states, whose number it knows only at run time: each size
+/// up to this one is a type of its own, chosen per factorisation (the model has 31 states).
+pub const MAX_BLOCK: usize = 32;
+
+macro_rules! block_sizes {
+    ($($v:ident $k:literal)*) => {
+        /// The factors of the last successful [`Lu::factor`], at its block size, and A⁻¹ once
+        /// [`Lu::invert`] formed it.
+        // One variant per size by design (a box would allocate per factorisation); a
+        // factorisation writes it in place rather than moving it.
+        #[allow(clippy::large_enum_variant)]
+        #[derive(Clone, Debug)]
+        enum Factors {
+            None,
+            $($v(LU<f64, Const<$k>, Const<$k>>, Option<SMatrix<f64, $k, $k>>),)*
+        }
+
+        impl<const N: usize> Lu<N> {
+            /// Factors the leading n×n block of `a` (the integrator packs the moving states
+            /// there); false when it is singular (a zero pivot), not finite, or larger than
+            /// N or [`MAX_BLOCK`], and no factors are then held.
+            pub fn factor(&mut self, n: usize) -> bool {
+                let a = &self.a;
+                if n > N {
+                    self.factors = Factors::None;
+                    return false;
+                }
+                if !a[..n].iter().all(|row| row[..n].iter().all(|v| v.is_finite())) {
+                    self.factors = Factors::None;
+                    return false;
+                }
+                // Written in place: a move of the enum (the size of its largest variant, 16 kB)
+                // costs more than factoring the model's blocks does (S2: +5 % instructions).
+                match n {
+                    $($k => {
+                        self.factors = Factors::$v(
+                            LU::new(SMatrix::<f64, $k, $k>::from_fn(|i, j| a[i][j])),
+                            None,
+                        );
+                        if let Factors::$v(lu, _) = &self.factors {
+                            // A finite block whose elimination overflows gives non-finite
+                            // stages, which the integrator rejects as it does a singular W.
+                            if lu.is_invertible() {
+                                return true;
+                            }
+                        }
+                    })*
+                    _ => {}
+                }
+                self.factors = Factors::None;
+                false
+            }
+
+            /// Forms A⁻¹ from the factors of the last successful [`Lu::factor`]; [`Lu::solve`]
+            /// multiplies by it from then on, until the next factorisation.
+            pub fn invert(&mut self) {
+                match &mut self.factors {
+                    Factors::None => {}
+                    $(Factors::$v(lu, inv) => {
+                        if inv.is_none() {
+                            *inv = lu.try_inverse();
+                        }
+                    })*
+                }
+            }
+
+            /// Solves A x = b in place for the leading n entries of b, with the factors of the
+            /// last successful [`Lu::factor`]: by the product with A⁻¹ once [`Lu::invert`]
+            /// formed it (the same solution to rounding), by substitution before. With no
+            /// factors held, b is left as it is.
+            pub fn solve(&self, b: &mut [f64; N]) {
+                match &self.factors {
+                    Factors::None => {}
+                    $(Factors::$v(lu, inv) => {
+                        let mut x = SVector::<f64, $k>::from_column_slice(&b[..$k]);
+                        match inv {
+                            Some(inv) => x = inv * x,
+                            None => {
+                                lu.solve_mut(&mut x);
+                            }
+                        }
+                        b[..$k].copy_from_slice(x.as_slice());
+                    })*
+                }
+            }
         }
     };
 }
 
+block_sizes!(
+    S1 1 S2 2 S3 3 S4 4 S5 5 S6 6 S7 7 S8 8 S9 9 S10 10 S11 11 S12 12 S13 13 S14 14 S15 15 S16 16
+    S17 17 S18 18 S19 19 S20 20 S21 21 S22 22 S23 23 S24 24 S25 25 S26 26 S27 27 S28 28 S29 29
+    S30 30 S31 31 S32 32
+);
+
 /// A scratch N×N matrix whose leading n×n block the caller writes and [`Lu::factor`] then
-/// overwrites with its LU factors, in place: no per-step zeroing or copying of the whole array.
+/// factors: no per-step zeroing or copying of the whole array.
 #[derive(Clone, Debug)]
 pub struct Lu<const N: usize> {
-    /// The matrix to factor (leading n×n block only), then its factors; entries outside the
-    /// block are never read.
+    /// The matrix to factor (leading n×n block only; entries outside the block are never
+    /// read); [`Lu::factor`] copies the block into nalgebra's storage and leaves it as it is.
     pub a: [[f64; N]; N],
-    perm: [usize; N],
-    /// 1/u_kk: the solves multiply where they would divide (a division's latency sits on
-    /// the back substitution's critical path, once per row).
-    inv_diag: [f64; N],
-    n: usize,
-    /// A⁻¹ from the factors, once [`Lu::invert`] formed it (`inverted`): a product with it
-    /// has no chain of dependent rows, unlike the substitutions.
-    inv: [[f64; N]; N],
-    inverted: bool,
+    factors: Factors,
 }
 
 impl<const N: usize> Lu<N> {
     pub fn new() -> Self {
+        const { assert!(N <= MAX_BLOCK, "a system of more states than Lu factors") };
         Lu {
             a: [[0.0; N]; N],
-            perm: [0; N],
-            inv_diag: [0.0; N],
-            n: 0,
-            inv: [[0.0; N]; N],
-            inverted: false,
-        }
-    }
-
-    /// Factors the leading n×n block of `a` in place (n ≤ N; the integrator packs the moving
-    /// states there); false when it is singular to working precision or not finite, and the
-    /// block then holds no usable factors.
-    pub fn factor(&mut self, n: usize) -> bool {
-        by_block_size!(n, |k| self.factor_n(k))
-    }
-
-    #[inline(always)]
-    fn factor_n(&mut self, n: usize) -> bool {
-        self.inverted = false;
-        let a = &mut self.a[..n];
-        self.n = n;
-        for k in 0..n {
-            // The last of the largest |a_ik|; on non-negative floats total_cmp is the order of
-            // the bits, so this is the pivot `(k..n).max_by(total_cmp)` picks, in integers.
-            let (mut p, mut best) = (k, a[k][k].abs().to_bits());
-            for (i, row) in a.iter().enumerate().skip(k + 1) {
-                let m = row[k].abs().to_bits();
-                if m >= best {
-                    (p, best) = (i, m);
-                }
-            }
-            let pivot = f64::from_bits(best); // |a_pk|
-            if pivot == 0.0 || !pivot.is_finite() {
-                return false;
-            }
-            // Only the block is swapped: the rest of the rows is stale scratch.
-            if p != k {
-                let (top, bottom) = a.split_at_mut(p);
-                top[k][..n].swap_with_slice(&mut bottom[0][..n]);
-            }
-            self.perm[k] = p;
-            let (top, bottom) = a.split_at_mut(k + 1);
-            let pivot_row = &top[k];
-            let inv = pivot_row[k].recip();
-            self.inv_diag[k] = inv;
-            for row in bottom {
-                let f = row[k] * inv;
-                row[k] = f;
-                for (x, &y) in row[k + 1..n].iter_mut().zip(&pivot_row[k + 1..n]) {
-                    *x -= f * y;
-                }
-            }
-        }
-        true
-    }
-
-    /// Forms A⁻¹ from the factors of the last successful [`Lu::factor`] (n substitutions);
-    /// [`Lu::solve`] multiplies by it from then on, until the next factorisation.
-    pub fn invert(&mut self) {
-        if self.inverted {
-            return;
-        }
-        for k in 0..self.n {
-            let mut e = [0.0; N];
-            e[k] = 1.0;
-            self.substitute(&mut e);
-            for (row, &v) in self.inv.iter_mut().zip(&e[..self.n]) {
-                row[k] = v;
-            }
-        }
-        self.inverted = true;
-    }
-
-    #[inline(always)]
-    fn inverse_times(&self, b: &mut [f64; N], n: usize) {
-        let mut x = [0.0; N];
-        for (xi, row) in x[..n].iter_mut().zip(&self.inv[..n]) {
-            // Two partial sums: half the dependent additions per row.
-            let (mut even, mut odd) = (0.0, 0.0);
-            for (pair, bs) in row[..n].chunks(2).zip(b[..n].chunks(2)) {
-                even += pair[0] * bs[0];
-                if let (Some(r), Some(v)) = (pair.get(1), bs.get(1)) {
-                    odd += r * v;
-                }
-            }
-            *xi = even + odd;
-        }
-        b[..n].copy_from_slice(&x[..n]);
-    }
-
-    /// Solves A x = b in place for the leading n entries of b, with the factors of the last
-    /// successful [`Lu::factor`]: by the product with A⁻¹ once [`Lu::invert`] formed it (the
-    /// same solution to rounding), by substitution before.
-    pub fn solve(&self, b: &mut [f64; N]) {
-        if self.inverted {
-            by_block_size!(self.n, |k| self.inverse_times(b, k))
-        } else {
-            self.substitute(b)
-        }
-    }
-
-    /// [`Lu::solve`] by forward and back substitution.
-    fn substitute(&self, b: &mut [f64; N]) {
-        by_block_size!(self.n, |k| self.solve_n(b, k))
-    }
-
-    #[inline(always)]
-    fn solve_n(&self, b: &mut [f64; N], n: usize) {
-        let (a, b) = (&self.a[..n], &mut b[..n]);
-        for (k, &p) in self.perm[..n].iter().enumerate() {
-            b.swap(k, p);
-        }
-        // By columns: once an entry is known, it is taken out of all the rows below (above)
-        // it at once, so the rows' updates are independent and only one multiply-subtract per
-        // row lies on the critical path (a row-by-row dot product chains all of its terms).
-        for j in 0..n {
-            let y = b[j];
-            for (bi, row) in b[j + 1..].iter_mut().zip(&a[j + 1..]) {
-                *bi -= row[j] * y;
-            }
-        }
-        for j in (0..n).rev() {
-            let y = b[j] * self.inv_diag[j];
-            b[j] = y;
-            for (bi, row) in b[..j].iter_mut().zip(a) {
-                *bi -= row[j] * y;
-            }
+            factors: Factors::None,
         }
     }
 }
@@ -174,6 +122,12 @@ impl<const N: usize> Lu<N> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn residual<const N: usize>(a: &[[f64; N]; N], n: usize, x: &[f64; N], b: &[f64; N]) -> f64 {
+        (0..n)
+            .map(|i| ((0..n).map(|j| a[i][j] * x[j]).sum::<f64>() - b[i]).abs())
+            .fold(0.0, f64::max)
+    }
 
     #[test]
     fn solves_a_pivoting_system() {
@@ -193,6 +147,9 @@ mod tests {
         let mut singular = Lu::new();
         singular.a = [[1.0, 2.0], [2.0, 4.0]];
         assert!(!singular.factor(2));
+        let mut not_finite = Lu::new();
+        not_finite.a = [[1.0, f64::INFINITY], [2.0, 4.0]];
+        assert!(!not_finite.factor(2));
         // The leading block only: the rest of the array (stale scratch) is ignored.
         let mut block = Lu::new();
         block.a = [[2.0, 7.0], [7.0, f64::NAN]];
@@ -224,17 +181,42 @@ mod tests {
                 (b1[i] - b2[i]).abs() <= 1e-15 * b1[i].abs().max(1.0),
                 "{b1:?} {b2:?}"
             );
-            let r: f64 = (0..4).map(|j| a[i][j] * b2[j]).sum();
-            assert!((r - [1.0, -2.0, 0.5, 3.0][i]).abs() < 1e-14);
         }
+        assert!(residual(&a, 4, &b2, &[1.0, -2.0, 0.5, 3.0]) < 1e-14);
     }
 
     #[test]
-    fn pivots_on_the_last_of_equal_magnitudes() {
-        // As `max_by` on |a_ik| does, which the integer comparison replaced.
-        let mut lu = Lu::new();
-        lu.a = [[1.0, 0.0, 0.0], [-1.0, 1.0, 0.0], [0.5, -2.0, 2.0]];
-        assert!(lu.factor(3), "regular");
-        assert_eq!(lu.perm, [1, 2, 2]);
+    fn every_block_size_up_to_the_largest_is_solved() {
+        // Diagonally dominant but for a first pivot of 1e-9, which is taken from below.
+        let mut lu = Lu::<MAX_BLOCK>::new();
+        for n in 1..=MAX_BLOCK {
+            let mut a: [[f64; MAX_BLOCK]; MAX_BLOCK] = std::array::from_fn(|i| {
+                std::array::from_fn(|j| match (i < n && j < n, i == j) {
+                    (false, _) => f64::NAN,
+                    (true, true) => 4.0,
+                    (true, false) => 1.0 / (1.0 + i.abs_diff(j) as f64),
+                })
+            });
+            a[0][0] = 1e-9;
+            let mut b = [0.0; MAX_BLOCK];
+            for (i, bi) in b[..n].iter_mut().enumerate() {
+                *bi = 1.0 + i as f64;
+            }
+            lu.a = a;
+            assert!(lu.factor(n), "regular at n = {n}");
+            for invert in [false, true] {
+                if invert {
+                    lu.invert();
+                }
+                let mut x = b;
+                lu.solve(&mut x);
+                assert!(
+                    residual(&a, n, &x, &b) < 1e-13,
+                    "n = {n}, inverted: {invert}"
+                );
+                assert!(x[n..].iter().zip(&b[n..]).all(|(x, b)| x == b));
+            }
+        }
+        assert!(!lu.factor(MAX_BLOCK + 1), "beyond the largest block");
     }
 }
