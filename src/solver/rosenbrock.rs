@@ -227,8 +227,10 @@ pub struct Rosenbrock<const N: usize> {
 
 /// Attempts a Newton matrix W must have served before the stages switch from the LU
 /// substitutions to a product with W⁻¹ (formed once, n substitutions): the product has no chain
-/// of dependent rows, which pays once W is kept for long (the real-time S3: 74 → 69 ms), but
-/// not for a W refactored every other step (S2: +9 % when always inverted).
+/// of dependent rows, which pays once W is kept for long, but not for a W refactored every
+/// other step. Callgrind instructions in fmi2DoStep of the bench scenarios at rtol 1e-6
+/// (`valgrind --tool=callgrind servo-bench cabi ...`, bench/README.md): against never
+/// inverting, S3 −0.16 % and S2 +0.17 %; always inverting costs S2 +0.58 %.
 pub const W_AGE_FOR_INVERSE: u32 = 2;
 
 /// Precision, relative to the step, to which a kink is located: a step that misses it by δ
