@@ -7,6 +7,7 @@ mod doc;
 mod plot;
 mod run;
 mod scenario;
+mod win64;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -86,6 +87,7 @@ fn package(release_dir: &Path, fmu_dir: &Path) -> Result<Vec<PathBuf>, String> {
     let binary = std::fs::read(&so)
         .map_err(|e| format!("cannot read {}: {e} (build with --release)", so.display()))?;
     std::fs::create_dir_all(fmu_dir).map_err(|e| e.to_string())?;
+    let dll = win64::binary();
     let fmus = std::iter::once((variables::MODEL_IDENTIFIER, MODEL_DESCRIPTION_XML)).chain(
         ExportedModel::VARIANTS
             .iter()
@@ -108,6 +110,12 @@ fn package(release_dir: &Path, fmu_dir: &Path) -> Result<Vec<PathBuf>, String> {
             &format!("binaries/linux64/{}.so", variables::MODEL_IDENTIFIER),
             &binary,
         )?;
+        if let Some(dll) = &dll {
+            add(
+                &format!("binaries/win64/{}.dll", variables::MODEL_IDENTIFIER),
+                dll,
+            )?;
+        }
         // FMI 2.0 §2.3: documentation/index.html is the entry point.
         add("documentation/index.html", doc::index_html(xml).as_bytes())?;
         add("documentation/model.md", doc::MODEL_MD.as_bytes())?;
