@@ -58,36 +58,36 @@ pub trait Real:
     ) -> Self;
 
     fn exp(self) -> Self {
-        let e = self.re().exp();
+        let e = Real::exp(self.re());
         self.chain(e, e)
     }
     fn exp_m1(self) -> Self {
         let x = self.re();
-        self.chain(x.exp_m1(), x.exp())
+        self.chain(Real::exp_m1(x), Real::exp(x))
     }
     fn ln(self) -> Self {
         let x = self.re();
-        self.chain(x.ln(), 1.0 / x)
+        self.chain(Real::ln(x), 1.0 / x)
     }
     fn ln_1p(self) -> Self {
         let x = self.re();
-        self.chain(x.ln_1p(), 1.0 / (1.0 + x))
+        self.chain(Real::ln_1p(x), 1.0 / (1.0 + x))
     }
     fn sqrt(self) -> Self {
         let r = self.re().sqrt();
         self.chain(r, 0.5 / r)
     }
     fn tanh(self) -> Self {
-        let t = self.re().tanh();
+        let t = Real::tanh(self.re());
         self.chain(t, 1.0 - t * t)
     }
     fn sin(self) -> Self {
         let x = self.re();
-        self.chain(x.sin(), x.cos())
+        self.chain(Real::sin(x), Real::cos(x))
     }
     fn cos(self) -> Self {
         let x = self.re();
-        self.chain(x.cos(), -x.sin())
+        self.chain(Real::cos(x), -Real::sin(x))
     }
     fn powi(self, n: i32) -> Self {
         let x = self.re();
@@ -100,7 +100,7 @@ pub trait Real:
     }
     fn powf(self, n: f64) -> Self {
         let x = self.re();
-        self.chain(x.powf(n), n * x.powf(n - 1.0))
+        self.chain(Real::powf(x, n), n * Real::powf(x, n - 1.0))
     }
     fn recip(self) -> Self {
         let x = self.re();
@@ -123,7 +123,7 @@ pub trait Real:
     /// sqrt(self² + other²).
     fn hypot(self, other: Self) -> Self {
         let (a, b) = (self.re(), other.re());
-        let h = a.hypot(b);
+        let h = Real::hypot(a, b);
         let (da, db) = if h > 0.0 { (a / h, b / h) } else { (0.0, 0.0) };
         Self::lin(h, [(self, da), (other, db)])
     }
@@ -174,36 +174,40 @@ impl Real for f64 {
     fn lin_with<const J: usize>(value: f64, _: [Self; J], _: impl FnOnce() -> [f64; J]) -> Self {
         value
     }
-    // The f64 versions are the library's own, so the simulation is unchanged to the bit.
+    // The elementary functions are the libm crate's (pure Rust), not the platform's C library:
+    // the Windows DLL would otherwise take exp, log, pow, cos, tanh and hypot from the
+    // msvcrt.dll of the machine it runs on, and its results would differ from Linux's (glibc's)
+    // in the last bits, which a stiff, switching model amplifies. With these, the linux64 and
+    // win64 binaries compute the same bits (tests/win64/run.sh compares them).
     fn exp(self) -> Self {
-        f64::exp(self)
+        libm::exp(self)
     }
     fn exp_m1(self) -> Self {
-        f64::exp_m1(self)
+        libm::expm1(self)
     }
     fn ln(self) -> Self {
-        f64::ln(self)
+        libm::log(self)
     }
     fn ln_1p(self) -> Self {
-        f64::ln_1p(self)
+        libm::log1p(self)
     }
     fn sqrt(self) -> Self {
         f64::sqrt(self)
     }
     fn tanh(self) -> Self {
-        f64::tanh(self)
+        libm::tanh(self)
     }
     fn sin(self) -> Self {
-        f64::sin(self)
+        libm::sin(self)
     }
     fn cos(self) -> Self {
-        f64::cos(self)
+        libm::cos(self)
     }
     fn powi(self, n: i32) -> Self {
         f64::powi(self, n)
     }
     fn powf(self, n: f64) -> Self {
-        f64::powf(self, n)
+        libm::pow(self, n)
     }
     fn recip(self) -> Self {
         f64::recip(self)
@@ -218,7 +222,7 @@ impl Real for f64 {
         f64::copysign(self, sign)
     }
     fn hypot(self, other: Self) -> Self {
-        f64::hypot(self, other)
+        libm::hypot(self, other)
     }
     fn max(self, other: Self) -> Self {
         f64::max(self, other)

@@ -25,7 +25,7 @@ impl Fluid {
     pub fn effective_bulk_modulus<T: Real>(&self, p_pa: T) -> T {
         // Guards trial states of the integrator; accepted states always have p > 0.
         let p = p_pa.max(T::cst(1e-6));
-        let liquid = (-(p - P_AIR_REF_PA) / self.beta).exp() * (1.0 - self.air_fraction);
+        let liquid = Real::exp(-(p - P_AIR_REF_PA) / self.beta) * (1.0 - self.air_fraction);
         let air = T::cst(self.air_fraction * P_AIR_REF_PA) / p;
         (liquid + air) / (liquid / self.beta + air / p)
     }
@@ -44,7 +44,7 @@ impl Fluid {
         if eps <= 1e-4 {
             -eps * (1.0 + eps * (0.5 + eps * (1.0 / 3.0 + 0.25 * eps)))
         } else {
-            (-eps).ln_1p()
+            Real::ln_1p(-eps)
         }
     }
 
@@ -52,7 +52,8 @@ impl Fluid {
     /// Formed with expm1 so that the small air part keeps its digits next to the liquid's 1.
     fn volume_excess(&self, p_pa: f64) -> f64 {
         let eps = self.air_fraction;
-        (self.ln_liquid() - (p_pa - P_AIR_REF_PA) / self.beta).exp_m1() + eps * P_AIR_REF_PA / p_pa
+        Real::exp_m1(self.ln_liquid() - (p_pa - P_AIR_REF_PA) / self.beta)
+            + eps * P_AIR_REF_PA / p_pa
     }
 
     /// The chamber state the integrator carries: s = ln ϑ(p) \[1\]. Its rate is the mass
@@ -60,7 +61,7 @@ impl Fluid {
     /// nonlinear β_e(p) leaves the differential equation: near the cavitation floor s moves
     /// like −ln p and a step resolves relative, not absolute, pressure changes.
     pub fn log_volume(&self, p_pa: f64) -> f64 {
-        self.volume_excess(p_pa).ln_1p()
+        Real::ln_1p(self.volume_excess(p_pa))
     }
 
     /// The knee of p(s): the log volume s_k \[1\] at p_k = sqrt(ε p0 β) \[Pa\], where the air's
@@ -128,7 +129,7 @@ impl Fluid {
         if let Some(p) = self.solve_pressure_low(s, e_ms, ln_liquid) {
             return (p, e_ms);
         }
-        let target = s.exp_m1(); // ϑ − 1
+        let target = Real::exp_m1(s); // ϑ − 1
         (self.solve_pressure_bracketed(s, target, ln_liquid), e_ms)
     }
 
@@ -147,7 +148,7 @@ impl Fluid {
             // u⁹/9!, is below 3e-22 of the sum.
             u * nested_series(u)
         } else {
-            u.exp_m1()
+            Real::exp_m1(u)
         };
         let k = self.air_fraction * p0 * (1.0 + c) * e_ms;
         // p c + p²/β = K, each root in the form free of cancellation.
@@ -180,7 +181,7 @@ impl Fluid {
     /// monotonically from +∞ at p → 0): robust down to the cavitation floor.
     fn solve_pressure_bracketed(&self, s: f64, target: f64, ln_liquid: f64) -> f64 {
         let (eps, p0, beta) = (self.air_fraction, P_AIR_REF_PA, self.beta);
-        let liquid_max = (ln_liquid + p0 / beta).exp_m1(); // ϑ_liquid − 1 at p = 0
+        let liquid_max = Real::exp_m1(ln_liquid + p0 / beta); // ϑ_liquid − 1 at p = 0
         let air = eps * p0;
         // Bracket [lo, hi] in q = ln p with F(lo) > 0 > F(hi), F(q) = ϑ(e^q) − e^s.
         let (mut lo, mut hi, mut q);
@@ -188,22 +189,22 @@ impl Fluid {
             let p_liq = p0 + beta * (ln_liquid - s); // the liquid alone: ln ϑ_l(p) = s
             let r = 2.0 * air / (p_liq * (1.0 + target));
             let p_hi = if r < 1.0 {
-                p_liq - beta * (-r).ln_1p()
+                p_liq - beta * Real::ln_1p(-r)
             } else {
                 p_liq + beta
             };
-            (lo, hi) = (p_liq.ln(), p_hi.ln());
+            (lo, hi) = (Real::ln(p_liq), Real::ln(p_hi));
             // First-order correction for the air: ϑ_l falls by (1 + ϑ−1) δ/β as p rises by δ.
             let p_start = p_liq + air * beta / (p_liq * (1.0 + target));
-            q = p_start.ln().clamp(lo, hi);
+            q = Real::ln(p_start).clamp(lo, hi);
         } else {
             let p_gas = air / (target - liquid_max); // the air against the incompressible limit
-            (lo, hi) = ((air / (1.0 + target)).ln(), p_gas.ln());
+            (lo, hi) = (Real::ln(air / (1.0 + target)), Real::ln(p_gas));
             q = hi;
         }
         for _ in 0..60 {
-            let p = q.exp();
-            let l_m1 = (ln_liquid - (p - p0) / beta).exp_m1();
+            let p = Real::exp(q);
+            let l_m1 = Real::exp_m1(ln_liquid - (p - p0) / beta);
             let f = l_m1 + air / p - target;
             if f > 0.0 {
                 lo = q;
@@ -215,7 +216,7 @@ impl Fluid {
             // Newton converges quadratically with |F''/F'| = O(1) in ln p: after a step below
             // 1e-8 the remaining error is ~1e-16, within the last digits of p.
             if step.abs() <= 1e-8 {
-                return (q - step).exp();
+                return Real::exp(q - step);
             }
             let mut next = q - step;
             if !(next > lo && next < hi) {
@@ -223,7 +224,7 @@ impl Fluid {
             }
             q = next;
         }
-        q.exp()
+        Real::exp(q)
     }
 }
 
@@ -232,7 +233,7 @@ impl Fluid {
 /// up to 100 MPa, need no call into libm.
 fn exp_small(x: f64) -> f64 {
     if x.abs() > 0.125 {
-        return x.exp();
+        return Real::exp(x);
     }
     const INV_FACT: [f64; 11] = [
         1.0,

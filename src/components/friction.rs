@@ -30,7 +30,7 @@ impl Friction {
         if self.f_s == self.f_c || r2.re() > 50.0 {
             return T::cst(self.f_c * dir) + v * self.b;
         }
-        ((-r2).exp() * (self.f_s - self.f_c) + self.f_c) * dir + v * self.b
+        (Real::exp(-r2) * (self.f_s - self.f_c) + self.f_c) * dir + v * self.b
     }
 }
 

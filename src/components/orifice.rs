@@ -108,7 +108,7 @@ fn tanh_nonneg(z: f64) -> f64 {
     if z > 20.0 {
         1.0
     } else if z > 0.1 {
-        let t = (-2.0 * z).exp();
+        let t = Real::exp(-2.0 * z);
         (1.0 - t) / (1.0 + t)
     } else {
         let z2 = z * z;

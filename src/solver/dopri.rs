@@ -6,6 +6,7 @@
 //! the last two stages, both at t + h.
 
 use super::HybridSystem;
+use crate::ad::Real;
 
 /// Stage times c_i.
 const C: [f64; 6] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0];
@@ -166,7 +167,7 @@ pub fn size_factor(err: f64) -> f64 {
 /// explicit run).
 fn inv_fifth_root(x: f64) -> f64 {
     if !(x.is_finite() && x > 0.0) {
-        return x.powf(-0.2);
+        return Real::powf(x, -0.2);
     }
     // log2 y = −(log2 x)/5 on the bits, which are ≈ 2^52 (log2 + 1023 − 0.045).
     const MAGIC: u64 = (6.0 / 5.0 * 4_503_599_627_370_496.0 * (1023.0 - 0.045_046_5)) as u64;

@@ -17,6 +17,7 @@
 use super::dopri;
 use super::linalg::Lu;
 use super::{kink_crossing, kink_sides, max_event, turned_kinks, EventLog, HybridSystem};
+use crate::ad::Real;
 
 const GAMMA: f64 = 0.435_866_521_508_459;
 /// Stage weights α_ij (state arguments) and γ_ij (Jacobian couplings), lower triangular.
@@ -911,12 +912,12 @@ fn spectral_radius<const N: usize>(a: &[[f64; N]; N], n: usize) -> f64 {
         if !(norm > 0.0 && norm.is_finite()) {
             return if norm == 0.0 { 0.0 } else { f64::INFINITY };
         }
-        log_growth += norm.ln();
+        log_growth += Real::ln(norm);
         for (vi, wi) in v[..n].iter_mut().zip(&w[..n]) {
             *vi = wi / norm;
         }
     }
-    (log_growth / ITERATIONS as f64).exp()
+    Real::exp(log_growth / ITERATIONS as f64)
 }
 
 /// The step-size ratio that would bring the error norm `err` of an order-2 estimate to 0.9³
@@ -930,7 +931,7 @@ fn size_factor(err: f64) -> f64 {
 /// error — a fifth of the cost of libm's correctly rounded cbrt and a division.
 fn inv_cbrt(x: f64) -> f64 {
     if !(x.is_finite() && x > 0.0) {
-        return x.cbrt().recip();
+        return libm::cbrt(x).recip();
     }
     // log2 y = −(log2 x)/3 on the bits, which are ≈ 2^52 (log2 + 1023 − 0.045).
     const MAGIC: u64 = (4.0 / 3.0 * 4_503_599_627_370_496.0 * (1023.0 - 0.045_046_5)) as u64;

@@ -307,9 +307,9 @@ impl Ehsv {
                 let (area, d_h) = self.stage.edge(w, m.opening);
                 let q = o.flow(area, d_h, m.dp).abs();
                 let v_jet = sqrt_cusp(m.dp.abs() * 2.0 / o.rho) * s.c_vel;
-                let steady = q * (-dir * o.rho) * v_jet * s.jet_angle.cos();
+                let steady = q * (-dir * o.rho) * v_jet * Real::cos(s.jet_angle);
                 let da_dx = if m.opening > 0.0 {
-                    m.opening * w / m.opening.hypot(T::cst(c_r))
+                    m.opening * w / Real::hypot(m.opening, T::cst(c_r))
                 } else {
                     T::cst(0.0)
                 };

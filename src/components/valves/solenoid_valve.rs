@@ -250,8 +250,12 @@ impl SolenoidValve {
         let s = &self.solenoid;
         let i_bias = v_bias / s.r_coil;
         let (o, f) = (&self.stage.orifice, &self.flow_force);
-        let k_sf =
-            2.0 * o.cd * f.c_vel * (self.stage.w_a + self.stage.w_b) * dp_land * f.jet_angle.cos();
+        let k_sf = 2.0
+            * o.cd
+            * f.c_vel
+            * (self.stage.w_a + self.stage.w_b)
+            * dp_land
+            * Real::cos(f.jet_angle);
         let stiffness = self.k_s + k_sf - s.k_m(i_bias);
         Some((2.0 / o.rho).sqrt() * o.cd * self.stage.w_a * s.k_f(i_bias) / (s.r_coil * stiffness))
     }
@@ -285,7 +289,7 @@ pub fn steady_flow_force<T: Real>(v: &SpoolValve, f: &FlowForce, x: T, p: &Ports
             let (area, d_h) = v.edge(e.w, e.opening);
             let q = o.flow(area, d_h, e.dp).abs();
             let v_jet = sqrt_cusp(e.dp.abs() * 2.0 / o.rho) * f.c_vel;
-            q * (-e.dir * o.rho) * v_jet * f.jet_angle.cos()
+            q * (-e.dir * o.rho) * v_jet * Real::cos(f.jet_angle)
         })
         .fold(T::cst(-0.0), |sum, f_e| sum + f_e) // −0.0: where f64's Sum starts
 }
@@ -299,7 +303,7 @@ pub fn transient_damping<T: Real>(v: &SpoolValve, f: &FlowForce, x: T, p: &Ports
         .iter()
         .filter(|e| e.opening > 0.0)
         .map(|e| {
-            let da_dx = e.opening * e.w / e.opening.hypot(T::cst(c_r));
+            let da_dx = e.opening * e.w / Real::hypot(e.opening, T::cst(c_r));
             da_dx * (o.cd * e.l_damp) * sqrt_cusp(e.dp.abs() * (2.0 * o.rho))
         })
         .fold(T::cst(-0.0), |sum, c| sum + c) // −0.0: where f64's Sum starts

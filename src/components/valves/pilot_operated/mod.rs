@@ -354,7 +354,7 @@ pub fn u_notch_area<T: Real>(n_k: f64, r_u: f64, y_m: T) -> T {
         let c = (1.0 - y / r_u).clamp(-1.0, 1.0);
         let s = y / r_u;
         let half_chord = (s * (2.0 - s)).max(0.0).sqrt(); // [R_u]
-        let area = n_k * r_u * r_u * (c.acos() - c * half_chord);
+        let area = n_k * r_u * r_u * (libm::acos(c) - c * half_chord);
         (area, n_k * 2.0 * r_u * half_chord)
     } else {
         let area = n_k * (PI * r_u * r_u / 2.0 + 2.0 * r_u * (y - r_u));

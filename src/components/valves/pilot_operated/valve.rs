@@ -240,7 +240,7 @@ impl PilotOperatedValve {
         let pl = &self.pilot;
         let a = pl.ports.areas(x_p);
         let p_s = T::cst(pl.p_supply);
-        let k = 2.0 * pl.orifice.cd * pl.jet_angle.cos();
+        let k = 2.0 * pl.orifice.cd * Real::cos(pl.jet_angle);
         (-a.pa * (p_s - p_a).abs() + a.at * (p_a - p_t).abs() + a.pb * (p_s - p_b).abs()
             - a.bt * (p_b - p_t).abs())
             * k
@@ -253,7 +253,7 @@ impl PilotOperatedValve {
         let f_m = self.drive_a.coil.force(a[0], s_a) - self.drive_b.coil.force(b[0], s_b);
         f_m - pl.spring.force(x_p)
             - v_p * pl.b
-            - (v_p / self.v_friction).tanh() * pl.f_coulomb
+            - Real::tanh(v_p / self.v_friction) * pl.f_coulomb
             - self.pilot_flow_force(x_p, x[P_A], x[P_B], p_t)
     }
 
@@ -261,8 +261,8 @@ impl PilotOperatedValve {
     fn main_force<T: Real>(&self, x: &[T; 13], x_m: T, v_m: T, p: &Ports<T>) -> T {
         let m = &self.main;
         let f_hy = (x[P_A] - x[P_B]) * self.chambers.a_v;
-        let spring = x_m * m.k + (x_m / self.x_preload).tanh() * m.f_preload;
-        f_hy - spring - v_m * m.b - (v_m / self.v_friction).tanh() * m.f_friction
+        let spring = x_m * m.k + Real::tanh(x_m / self.x_preload) * m.f_preload;
+        f_hy - spring - v_m * m.b - Real::tanh(v_m / self.v_friction) * m.f_friction
             + steady_flow_force(&m.stage, &m.flow_force, x_m, p)
     }
 }
