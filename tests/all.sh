@@ -1,16 +1,21 @@
 #!/usr/bin/env bash
 # Runs every test of the project on a fresh machine: formatting and lints, the Rust unit and
 # integration tests (components, seed claims, the C ABI of the built library), then the
-# packaged FMU under fmpy and libcosim against an independent scipy reference. Installs what
-# it needs: a Python venv in target/venv with the pinned packages of tests/python/requirements.txt.
+# packaged FMU under fmpy and libcosim against an independent scipy reference, and the FMUs'
+# win64 DLL under Wine. Installs what it needs: a Python venv in target/venv with the pinned
+# packages of tests/python/requirements.txt, Wine and the Windows cross toolchain (pinned).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 cargo fmt --check
 cargo clippy --release --all-targets -- -D warnings
 RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --lib --quiet   # units in brackets are escaped, \[Pa\]
-cargo fmu --package-only           # target/fmu/ServoCylinder.fmu and target/release/*.so
+cargo fmu --package-only           # target/fmu/*.fmu (linux64 and win64 binaries), target/release/*.so
 cargo test --release
+
+# The win64 DLL of every FMU under Wine against the linux64 .so: the same C master built for
+# both, transcripts bit-identical (installs Wine and mingw-w64).
+bash tests/win64/run.sh
 
 # Memory: the complete master call sequence, misuse and FMU-state round trips under memcheck.
 command -v valgrind >/dev/null || { apt-get update -qq && apt-get install -y -qq valgrind; }
