@@ -48,11 +48,11 @@ for p in "${RUNTIME_LIBS[@]}"; do dpkg-query -W -f='${Status}' "$p" 2>/dev/null 
 
 if ! cmp -s <(echo "$want") "$stamp" 2>/dev/null; then
     rm -rf "$root"
-    mkdir -p "$root/debs"
+    mkdir -p "$root/debs" 2>/dev/null || fail "cannot create $root"
     pkgs=("libllvm22=$LLVM_VERSION")
     for p in "${RUST_DEBS[@]}"; do pkgs+=("$p=$RUST_WEB_VERSION"); done
-    ( cd "$root/debs" && apt-get download -qq "${pkgs[@]}" >&2 ) ||
-        { apt-get update -qq >&2 || true; ( cd "$root/debs" && apt-get download -qq "${pkgs[@]}" >&2 ); } ||
+    download() { ( cd "$root/debs" && apt-get download -qq -o APT::Sandbox::User=root "${pkgs[@]}" >&2 ); }
+    download || { apt-get update -qq >&2 || true; download; } ||
         fail "apt-get download of ${pkgs[*]} failed (are bookworm-security and these versions reachable?)"
     for d in "$root"/debs/*.deb; do dpkg-deb -x "$d" "$root"; done
     rm -rf "$root/debs"
