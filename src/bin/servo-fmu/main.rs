@@ -9,6 +9,7 @@ mod doc;
 mod plot;
 mod run;
 mod scenario;
+mod win64;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -95,6 +96,7 @@ fn package(release_dir: &Path, fmu_dir: &Path) -> Result<Vec<PathBuf>, String> {
     let binary = std::fs::read(&so)
         .map_err(|e| format!("cannot read {}: {e} (build with --release)", so.display()))?;
     std::fs::create_dir_all(fmu_dir).map_err(|e| e.to_string())?;
+    let dll = win64::binary();
     let mut paths = Vec::new();
     for (name, md) in model_descriptions()? {
         let xml = to_xml(&md)?;
@@ -113,6 +115,12 @@ fn package(release_dir: &Path, fmu_dir: &Path) -> Result<Vec<PathBuf>, String> {
             &format!("binaries/linux64/{}.so", variables::MODEL_IDENTIFIER),
             &binary,
         )?;
+        if let Some(dll) = &dll {
+            add(
+                &format!("binaries/win64/{}.dll", variables::MODEL_IDENTIFIER),
+                dll,
+            )?;
+        }
         // FMI 2.0 §2.3: documentation/index.html is the entry point.
         add("documentation/index.html", doc::index_html(&md).as_bytes())?;
         add("documentation/model.md", doc::MODEL_MD.as_bytes())?;
