@@ -72,7 +72,7 @@ fn packaged_model_descriptions_read_back_as_declared() {
         let xml = packaged_xml(name);
         let md: Fmi2ModelDescription = fmi_schema::deserialize(&xml).unwrap();
         let token = match variant {
-            None => M::INSTANTIATION_TOKEN.to_string(),
+            None => **M::INSTANTIATION_TOKEN,
             Some(d) => M::VARIANTS
                 .iter()
                 .find(|v| v.model_name == d.model_name)
@@ -80,7 +80,7 @@ fn packaged_model_descriptions_read_back_as_declared() {
                 .token
                 .clone(),
         };
-        assert_eq!(md.guid, token, "{name}");
+        assert_eq!(md.guid, token.as_str(), "{name}");
         assert_eq!(md.model_name, name);
         let types = md.type_definitions.as_ref().unwrap();
         let reals: Vec<_> = M::VARIABLES

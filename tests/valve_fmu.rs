@@ -305,7 +305,7 @@ fn a_variant_guid_presets_its_valve_model() {
         assert_eq!(inst.get_integer(&[valve_model], &mut k), Status::Ok);
         assert_eq!(k[0], item, "{}", v.model_name);
         let md = servo_cylinder::model::variables::model_description(Some(&v.decl)).unwrap();
-        assert_eq!(md.guid, v.token);
+        assert_eq!(md.guid, v.token.as_str());
         assert!(md
             .model_variables
             .variables

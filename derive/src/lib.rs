@@ -324,8 +324,11 @@ fn variables(input: &DeriveInput) -> syn::Result<Tokens> {
         }
         let names: Vec<&Ident> = scalars.iter().map(|(n, _)| n).collect();
         let vrs: Vec<&Expr> = scalars.iter().map(|(_, v)| v).collect();
+        let n_reals = decls.len();
         return Ok(quote! {
             impl #impl_g crate::fmi2::declare::Variables for #ident #ty_g #where_g {
+                const REALS: usize = #n_reals;
+                const ENUMS: usize = 0;
                 fn declare(out: &mut crate::fmi2::declare::Declarations) {
                     #(#body)*
                 }
@@ -372,8 +375,12 @@ fn variables(input: &DeriveInput) -> syn::Result<Tokens> {
             }
         }
     }
+    let own_enums = decls.iter().filter(|(_, d, _)| d.enumeration).count();
+    let own_reals = decls.len() - own_enums;
     Ok(quote! {
         impl crate::fmi2::declare::Variables for #ident {
+            const REALS: usize = #own_reals #(+ <#nested_types as crate::fmi2::declare::Variables>::REALS)*;
+            const ENUMS: usize = #own_enums #(+ <#nested_types as crate::fmi2::declare::Variables>::ENUMS)*;
             fn declare(out: &mut crate::fmi2::declare::Declarations) {
                 #(#body)*
                 #(<#nested_types as crate::fmi2::declare::Variables>::declare(out);)*

@@ -48,15 +48,15 @@ use libfuzzer_sys::fuzz_target;
 use servo_cylinder::fmi2::ffi::{self, CallbackFunctions, Component, FmuState};
 use servo_cylinder::fmi2::instance::Instance;
 use servo_cylinder::fmi2::state_blob::fnv1a;
-use servo_cylinder::fmi2::{Causality, EnumVariable, Model, StateVariable, Variable};
+use servo_cylinder::fmi2::{Causality, EnumVariable, Model, StateVariable, Tables, Variable};
 use servo_cylinder::ExportedModel;
 
-static INSTANTIATION_TOKEN: &std::sync::LazyLock<String> =
+static INSTANTIATION_TOKEN: &std::sync::LazyLock<servo_cylinder::fmi2::Guid> =
     <ExportedModel as Model>::INSTANTIATION_TOKEN;
 /// Real variables, by value reference.
-static VARIABLES: &std::sync::LazyLock<Vec<Variable>> = <ExportedModel as Model>::VARIABLES;
+static VARIABLES: &Tables<Variable> = <ExportedModel as Model>::VARIABLES;
 /// Enumeration parameters (FMI Integer), by value reference.
-static ENUMS: &std::sync::LazyLock<Vec<EnumVariable>> = <ExportedModel as Model>::ENUM_VARIABLES;
+static ENUMS: &Tables<EnumVariable> = <ExportedModel as Model>::ENUM_VARIABLES;
 /// Continuous states (model exchange), in state-vector order.
 const STATES: &[StateVariable] = <ExportedModel as Model>::STATES;
 const N_INDICATORS: usize = <ExportedModel as Model>::EVENT_INDICATORS.len();

@@ -548,22 +548,14 @@ pub fn model_description(
     })
 }
 
-/// The FMI 2.0 GUID format of a 128-bit hash of `text` (two FNV-1a 64 passes): any change of
-/// what the model description declares changes it.
-pub fn token(text: &str) -> String {
+/// A 128-bit hash of `text` (two FNV-1a 64 passes) as a GUID: any change of what the model
+/// description declares changes it.
+pub fn token(text: &str) -> super::Guid {
     let fnv = |basis: u64| {
         text.bytes()
             .fold(basis, |h, b| (h ^ b as u64).wrapping_mul(0x100000001b3))
     };
-    let (a, b) = (fnv(0xcbf29ce484222325), fnv(0x84222325cbf29ce4));
-    format!(
-        "{{{:08x}-{:04x}-{:04x}-{:04x}-{:012x}}}",
-        a >> 32,
-        (a >> 16) & 0xffff,
-        a & 0xffff,
-        b >> 48,
-        b & 0xffff_ffff_ffff
-    )
+    super::Guid::of(fnv(0xcbf29ce484222325), fnv(0x84222325cbf29ce4))
 }
 
 /// The XML text of a model description (fmi-schema's serializer), one element per line so

@@ -244,7 +244,7 @@ impl<M: Model> Instance<M> {
     ) -> Result<Self, (Option<LogSink>, String)> {
         let presets: &[(u32, i32)] = if token == M::INSTANTIATION_TOKEN.as_str() {
             &[]
-        } else if let Some(v) = M::VARIANTS.iter().find(|v| v.token == token) {
+        } else if let Some(v) = M::VARIANTS.iter().find(|v| v.token.as_str() == token) {
             &v.enums
         } else {
             return Err((
@@ -938,7 +938,7 @@ impl<M: Model> Instance<M> {
 mod tests {
     use super::*;
 
-    use crate::fmi2::{EnumVariable, EventSink, Table, Variable};
+    use crate::fmi2::{EnumVariable, EventSink, Guid, Table, Tables, Variable};
     use std::sync::LazyLock;
 
     #[test]
@@ -974,16 +974,16 @@ mod tests {
         max: f64::INFINITY,
         description: "",
     }];
-    static FAULTY_TABLE: Table<Variable> = LazyLock::new(|| FAULTY_VARS.to_vec());
-    static NO_ENUMS: Table<EnumVariable> = LazyLock::new(Vec::new);
-    static NO_VARIANTS: Table<crate::fmi2::Variant> = LazyLock::new(Vec::new);
-    static FAULTY_TOKEN: LazyLock<String> = LazyLock::new(|| "{faulty}".into());
+    static FAULTY_TABLE: Table<Variable, 1> = Table::new(|| [FAULTY_VARS[0]]);
+    static NO_ENUMS: Table<EnumVariable, 0> = Table::new(|| []);
+    static NO_VARIANTS: Table<crate::fmi2::Variant, 0> = Table::new(|| []);
+    static FAULTY_TOKEN: LazyLock<Guid> = LazyLock::new(|| Guid::of(0xfa, 0x17));
     impl Model for Faulty {
         const MODEL_IDENTIFIER: &'static str = "Faulty";
-        const INSTANTIATION_TOKEN: &'static LazyLock<String> = &FAULTY_TOKEN;
-        const VARIABLES: &'static Table<Variable> = &FAULTY_TABLE;
-        const ENUM_VARIABLES: &'static Table<EnumVariable> = &NO_ENUMS;
-        const VARIANTS: &'static Table<crate::fmi2::Variant> = &NO_VARIANTS;
+        const INSTANTIATION_TOKEN: &'static LazyLock<Guid> = &FAULTY_TOKEN;
+        const VARIABLES: &'static Tables<Variable> = &FAULTY_TABLE;
+        const ENUM_VARIABLES: &'static Tables<EnumVariable> = &NO_ENUMS;
+        const VARIANTS: &'static Tables<crate::fmi2::Variant> = &NO_VARIANTS;
         const DEFAULT_TOLERANCE: f64 = 1e-6;
         // No states: model exchange serves it as a pure function of time.
         const STATES: &'static [crate::fmi2::StateVariable] = &[];
@@ -1040,10 +1040,15 @@ mod tests {
         let logged = std::sync::Arc::new(std::sync::Mutex::new(Vec::<String>::new()));
         let sink_log = logged.clone();
         let sink: LogSink = Box::new(move |_, _, m| sink_log.lock().unwrap().push(m.to_string()));
-        let mut inst =
-            Instance::<Faulty>::new(Interface::CoSimulation, "{faulty}", None, Some(sink), false)
-                .map_err(|e| e.1)
-                .unwrap();
+        let mut inst = Instance::<Faulty>::new(
+            Interface::CoSimulation,
+            FAULTY_TOKEN.as_str(),
+            None,
+            Some(sink),
+            false,
+        )
+        .map_err(|e| e.1)
+        .unwrap();
         assert_eq!(inst.enter_initialization_mode(), Status::Ok);
         assert_eq!(inst.exit_initialization_mode(), Status::Ok);
         let mut t = 0.0;

@@ -10,8 +10,69 @@ pub mod instance;
 mod log_categories;
 pub mod state_blob;
 
-/// A table the model builds once from its declarations, on first use.
-pub type Table<T> = std::sync::LazyLock<Vec<T>>;
+/// A table the model builds once from its declarations, on first use, in static storage of a
+/// size fixed at compile time: no heap, so a master that unloads the library leaks nothing.
+pub struct Table<T: 'static, const N: usize>(std::sync::LazyLock<[T; N]>);
+
+impl<T, const N: usize> Table<T, N> {
+    pub const fn new(build: fn() -> [T; N]) -> Self {
+        Table(std::sync::LazyLock::new(build))
+    }
+}
+
+impl<T, const N: usize> std::ops::Deref for Table<T, N> {
+    type Target = [T];
+    fn deref(&self) -> &[T] {
+        &self.0[..]
+    }
+}
+
+/// A table as the FMI layer sees it: a slice, built on first use.
+pub type Tables<T> = dyn std::ops::Deref<Target = [T]> + Sync;
+
+/// An FMI 2.0 GUID, `{xxxxxxxx-xxxx-xxxx-xxxx-xxxxxxxxxxxx}`, held without the heap.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub struct Guid([u8; 38]);
+
+impl Guid {
+    /// The GUID of a 128-bit value.
+    pub fn of(hi: u64, lo: u64) -> Self {
+        let text = format!(
+            "{{{:08x}-{:04x}-{:04x}-{:04x}-{:012x}}}",
+            hi >> 32,
+            (hi >> 16) & 0xffff,
+            hi & 0xffff,
+            lo >> 48,
+            lo & 0xffff_ffff_ffff
+        );
+        let mut b = [0u8; 38];
+        b.copy_from_slice(text.as_bytes());
+        Guid(b)
+    }
+
+    pub fn as_str(&self) -> &str {
+        std::str::from_utf8(&self.0).unwrap_or("")
+    }
+}
+
+impl std::ops::Deref for Guid {
+    type Target = str;
+    fn deref(&self) -> &str {
+        self.as_str()
+    }
+}
+
+impl std::fmt::Display for Guid {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::fmt::Debug for Guid {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
 
 pub use log_categories::LOG_CATEGORIES;
 
@@ -69,6 +130,9 @@ pub struct StateVariable {
     pub vr: u32,
     pub der_vr: u32,
     pub name: &'static str,
+    /// The derivative's name, der(name), and description.
+    pub der_name: &'static str,
+    pub der_description: &'static str,
     /// Units of the state and of its time derivative.
     pub unit: &'static str,
     pub der_unit: &'static str,
@@ -108,13 +172,13 @@ pub enum Interface {
 /// A variant FMU built from the same binary: its own modelDescription.xml (a subset of the
 /// variables, its own DefaultExperiment) and GUID, and the enumeration values its GUID presets
 /// at fmi2Instantiate.
-#[derive(Clone, Debug)]
+#[derive(Clone, Copy, Debug)]
 pub struct Variant {
     pub decl: VariantDecl,
     pub model_name: &'static str,
-    pub token: String,
+    pub token: Guid,
     /// (Integer value reference, value) set at instantiation.
-    pub enums: Vec<(u32, i32)>,
+    pub enums: [(u32, i32); 1],
     /// Its DefaultExperiment's stop time \[s\].
     pub stop_time: f64,
 }
@@ -239,18 +303,18 @@ pub struct StepFailure(pub String);
 pub trait Model: Sized + Send + 'static {
     const MODEL_IDENTIFIER: &'static str;
     /// The GUID, a hash of everything the model description declares.
-    const INSTANTIATION_TOKEN: &'static std::sync::LazyLock<String>;
+    const INSTANTIATION_TOKEN: &'static std::sync::LazyLock<Guid>;
     /// Real variables, indexed by value reference.
-    const VARIABLES: &'static Table<Variable>;
+    const VARIABLES: &'static Tables<Variable>;
     /// Enumeration parameters, indexed by (Integer) value reference.
-    const ENUM_VARIABLES: &'static Table<EnumVariable>;
+    const ENUM_VARIABLES: &'static Tables<EnumVariable>;
     const DEFAULT_TOLERANCE: f64;
     /// Continuous states of model exchange, in state-vector order.
     const STATES: &'static [StateVariable];
     /// Event indicators of model exchange: (name, description).
     const EVENT_INDICATORS: &'static [(&'static str, &'static str)];
     /// Variant FMUs of this binary; fmi2Instantiate accepts their tokens too.
-    const VARIANTS: &'static Table<Variant>;
+    const VARIANTS: &'static Tables<Variant>;
 
     /// Builds the model from the variables' values (each already within its own limits):
     /// checks the constraints between variables and sets up the initial state at `start_time`.

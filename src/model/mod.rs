@@ -16,7 +16,7 @@ use crate::components::spool_valve::SpoolValve;
 use crate::components::valves::{Ports, ValveDynamics, ValveModel};
 use crate::fmi2::state_blob::{Reader, Writer};
 use crate::fmi2::{
-    EnumVariable, EventSink, Model, StateVariable, StepFailure, Table, Variable, Variant,
+    EnumVariable, EventSink, Guid, Model, StateVariable, StepFailure, Tables, Variable, Variant,
 };
 use crate::solver::{HybridSystem, Rosenbrock, Stats};
 use fmu_derive::Variables;
@@ -1126,13 +1126,13 @@ impl ServoCylinder {
 
 impl Model for ServoCylinder {
     const MODEL_IDENTIFIER: &'static str = variables::MODEL_IDENTIFIER;
-    const INSTANTIATION_TOKEN: &'static LazyLock<String> = &variables::INSTANTIATION_TOKEN;
-    const VARIABLES: &'static Table<Variable> = &variables::VARIABLES;
-    const ENUM_VARIABLES: &'static Table<EnumVariable> = &variables::ENUM_VARIABLES;
+    const INSTANTIATION_TOKEN: &'static LazyLock<Guid> = &variables::INSTANTIATION_TOKEN;
+    const VARIABLES: &'static Tables<Variable> = &variables::VARIABLES;
+    const ENUM_VARIABLES: &'static Tables<EnumVariable> = &variables::ENUM_VARIABLES;
     const DEFAULT_TOLERANCE: f64 = variables::DEFAULT_TOLERANCE;
     const STATES: &'static [StateVariable] = variables::STATES;
     const EVENT_INDICATORS: &'static [(&'static str, &'static str)] = variables::EVENT_INDICATORS;
-    const VARIANTS: &'static Table<Variant> = &variables::VARIANTS;
+    const VARIANTS: &'static Tables<Variant> = &variables::VARIANTS;
 
     fn initialize(
         reals: &[f64],

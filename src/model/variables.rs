@@ -7,11 +7,11 @@ use std::sync::LazyLock;
 
 use super::params::Params;
 use super::{Inputs, Outputs};
-use crate::fmi2::declare::Declarations;
+use crate::fmi2::declare::{Declarations, Variables};
 use crate::fmi2::description::{self, Facts};
 use crate::fmi2::{
-    Causality, EnumVariable, Experiment, StateVariable, Table, Variability, Variable, Variant,
-    VariantDecl,
+    Causality, EnumVariable, Experiment, Guid, StateVariable, Table, Variability, Variable,
+    Variant, VariantDecl,
 };
 
 include!(concat!(env!("OUT_DIR"), "/facts.rs"));
@@ -35,6 +35,8 @@ macro_rules! continuous_states {
             vr: $vr,
             der_vr: $vr + 1,
             name: $name,
+            der_name: concat!("der(", $name, ")"),
+            der_description: concat!("time derivative of ", $name),
             unit: $unit,
             der_unit: $der_unit,
             nominal: $nominal,
@@ -122,8 +124,7 @@ event_indicators! {
 pub const N_STATES: usize = STATES.len();
 pub const N_EVENT_INDICATORS: usize = EVENT_INDICATORS.len();
 
-/// The local variables of the states and their derivatives (the derivatives' names made once,
-/// for the life of the process).
+/// The local variables of the states and their derivatives.
 fn state_locals() -> impl Iterator<Item = Variable> {
     STATES.iter().flat_map(|s| {
         let local = |vr, name, unit, description| Variable {
@@ -139,12 +140,9 @@ fn state_locals() -> impl Iterator<Item = Variable> {
             max: f64::INFINITY,
             description,
         };
-        let der: &'static str = Box::leak(format!("der({})", s.name).into_boxed_str());
-        let der_description: &'static str =
-            Box::leak(format!("time derivative of {}", s.name).into_boxed_str());
         [
             local(s.vr, s.name, s.unit, s.description),
-            local(s.der_vr, der, s.der_unit, der_description),
+            local(s.der_vr, s.der_name, s.der_unit, s.der_description),
         ]
     })
 }
@@ -153,19 +151,31 @@ fn state_locals() -> impl Iterator<Item = Variable> {
 /// starts within their ranges.
 fn tables() -> (Vec<Variable>, Vec<EnumVariable>) {
     let mut d = Declarations::of::<Inputs>();
-    <Outputs as crate::fmi2::declare::Variables>::declare(&mut d);
-    <Params as crate::fmi2::declare::Variables>::declare(&mut d);
+    <Outputs as Variables>::declare(&mut d);
+    <Params as Variables>::declare(&mut d);
     d.reals.extend(state_locals());
     d.into_tables()
         .unwrap_or_else(|e| panic!("the model's declarations: {e}"))
 }
 
-static TABLES: LazyLock<(Vec<Variable>, Vec<EnumVariable>)> = LazyLock::new(tables);
+/// How many Real variables are declared (states and their derivatives included).
+pub const N_REALS: usize = <Inputs as Variables>::REALS
+    + <Outputs as Variables>::REALS
+    + <Params as Variables>::REALS
+    + 2 * STATES.len();
+/// How many enumeration parameters are declared.
+pub const N_ENUMS: usize = <Params as Variables>::ENUMS;
 
 /// Real variables, indexed by value reference (states and their derivatives included).
-pub static VARIABLES: Table<Variable> = LazyLock::new(|| TABLES.0.clone());
+pub static VARIABLES: Table<Variable, N_REALS> = Table::new(|| {
+    let (reals, _) = tables();
+    std::array::from_fn(|k| reals[k])
+});
 /// Enumeration parameters, indexed by (Integer) value reference.
-pub static ENUM_VARIABLES: Table<EnumVariable> = LazyLock::new(|| TABLES.1.clone());
+pub static ENUM_VARIABLES: Table<EnumVariable, N_ENUMS> = Table::new(|| {
+    let (_, enums) = tables();
+    std::array::from_fn(|k| enums[k])
+});
 
 /// The value reference of the Real variable `name`.
 pub fn real_vr(name: &str) -> Option<u32> {
@@ -209,7 +219,7 @@ pub fn facts<'a>(variant: Option<&'a VariantDecl>, token: &'a str) -> Facts<'a> 
 }
 
 /// The GUID of the full FMU or a variant: a hash of what its model description declares.
-fn token_of(variant: Option<&VariantDecl>) -> String {
+fn token_of(variant: Option<&VariantDecl>) -> Guid {
     let f = facts(variant, "");
     let listed_reals: Vec<&Variable> = f
         .variables
@@ -234,49 +244,47 @@ fn token_of(variant: Option<&VariantDecl>) -> String {
 }
 
 /// The full FMU's GUID.
-pub static INSTANTIATION_TOKEN: LazyLock<String> = LazyLock::new(|| token_of(None));
+pub static INSTANTIATION_TOKEN: LazyLock<Guid> = LazyLock::new(|| token_of(None));
 
 /// The variant FMUs with their GUIDs and the enumeration values their GUIDs preset.
-pub static VARIANTS: Table<Variant> = LazyLock::new(|| {
-    VARIANT_DECLS
+pub static VARIANTS: Table<Variant, { VARIANT_DECLS.len() }> =
+    Table::new(|| std::array::from_fn(|k| variant(&VARIANT_DECLS[k])));
+
+fn variant(d: &'static VariantDecl) -> Variant {
+    let e = ENUM_VARIABLES
         .iter()
-        .map(|d| {
-            let e = ENUM_VARIABLES
-                .iter()
-                .find(|e| e.name == d.preset_variable)
-                .unwrap_or_else(|| {
-                    panic!(
-                        "variant {}: no enumeration {}",
-                        d.model_name, d.preset_variable
-                    )
-                });
-            let item = e
-                .items
-                .iter()
-                .position(|i| *i == d.preset_item)
-                .unwrap_or_else(|| {
-                    panic!(
-                        "variant {}: {} has no item {}",
-                        d.model_name, e.name, d.preset_item
-                    )
-                });
-            Variant {
-                decl: *d,
-                model_name: d.model_name,
-                token: token_of(Some(d)),
-                enums: vec![(e.vr, item as i32 + 1)],
-                stop_time: d.experiment.stop_time,
-            }
-        })
-        .collect()
-});
+        .find(|e| e.name == d.preset_variable)
+        .unwrap_or_else(|| {
+            panic!(
+                "variant {}: no enumeration {}",
+                d.model_name, d.preset_variable
+            )
+        });
+    let item = e
+        .items
+        .iter()
+        .position(|i| *i == d.preset_item)
+        .unwrap_or_else(|| {
+            panic!(
+                "variant {}: {} has no item {}",
+                d.model_name, e.name, d.preset_item
+            )
+        });
+    Variant {
+        decl: *d,
+        model_name: d.model_name,
+        token: token_of(Some(d)),
+        enums: [(e.vr, item as i32 + 1)],
+        stop_time: d.experiment.stop_time,
+    }
+}
 
 /// The full FMU's (`None`) or a variant's model description.
 pub fn model_description(
     variant: Option<&VariantDecl>,
 ) -> Result<fmi_schema::fmi2::Fmi2ModelDescription, String> {
     let token = match variant {
-        None => INSTANTIATION_TOKEN.clone(),
+        None => *INSTANTIATION_TOKEN,
         Some(d) => token_of(Some(d)),
     };
     let f = facts(variant, &token);
