@@ -73,12 +73,13 @@ fn packaged_model_descriptions_read_back_as_declared() {
         let md: Fmi2ModelDescription = fmi_schema::deserialize(&xml).unwrap();
         let token = match variant {
             None => **M::INSTANTIATION_TOKEN,
-            Some(d) => M::VARIANTS
-                .iter()
-                .find(|v| v.model_name == d.model_name)
-                .unwrap()
-                .token
-                .clone(),
+            Some(d) => {
+                M::VARIANTS
+                    .iter()
+                    .find(|v| v.model_name == d.model_name)
+                    .unwrap()
+                    .token
+            }
         };
         assert_eq!(md.guid, token.as_str(), "{name}");
         assert_eq!(md.model_name, name);
