@@ -666,8 +666,17 @@ fn rss_bytes() -> usize {
         * 4096
 }
 
+/// The memory soak measures the resident memory of the whole test process: the tests that
+/// allocate much hold this lock, so as not to run beside it.
+static QUIET: Mutex<()> = Mutex::new(());
+
+fn quiet() -> std::sync::MutexGuard<'static, ()> {
+    QUIET.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 #[test]
 fn a_million_steps_with_changing_inputs_keep_memory_flat() {
+    let _quiet = quiet();
     let fmu = Fmu::load();
     let log = Log(Mutex::new(Vec::new()));
     let cb = callbacks(&log);
@@ -1120,4 +1129,372 @@ fn model_exchange_euler_through_the_c_abi_reaches_the_stop_like_co_simulation() 
     assert!((impact - 1.023645).abs() < 2e-5, "impact at {impact} s");
     assert!((3..40).contains(&events), "{events} events");
     fmu.free(c);
+}
+
+/// fmi2Instantiate for co-simulation with the given loggingOn and GUID.
+fn instantiate_logging(fmu: &Fmu, guid: &str, cb: &Callbacks, logging_on: c_int) -> Comp {
+    let f = sym!(
+        fmu,
+        b"fmi2Instantiate",
+        unsafe extern "C" fn(
+            *const c_char,
+            c_int,
+            *const c_char,
+            *const c_char,
+            *const Callbacks,
+            c_int,
+            c_int,
+        ) -> Comp
+    );
+    let g = CString::new(guid).unwrap();
+    // SAFETY: valid C strings and callbacks that outlive the instance.
+    let c = unsafe {
+        f(
+            c"servo".as_ptr(),
+            1,
+            g.as_ptr(),
+            std::ptr::null(),
+            cb,
+            0,
+            logging_on,
+        )
+    };
+    assert!(!c.is_null());
+    c
+}
+
+/// fmi2SetupExperiment(toleranceDefined, 1e-6, startTime 0, stopTimeDefined = false), then
+/// initialization with the start values.
+fn initialize_without_stop_time(fmu: &Fmu, c: Comp) {
+    let setup = sym!(
+        fmu,
+        b"fmi2SetupExperiment",
+        unsafe extern "C" fn(Comp, c_int, f64, f64, c_int, f64) -> Status
+    );
+    assert_eq!(unsafe { setup(c, 1, 1e-6, 0.0, 0, 0.0) }, OK);
+    assert_eq!(fmu.call0(b"fmi2EnterInitializationMode", c), OK);
+    assert_eq!(fmu.call0(b"fmi2ExitInitializationMode", c), OK);
+}
+
+fn last_successful_time(fmu: &Fmu, c: Comp) -> f64 {
+    let f = sym!(
+        fmu,
+        b"fmi2GetRealStatus",
+        unsafe extern "C" fn(Comp, c_int, *mut f64) -> Status
+    );
+    let mut t = f64::NAN;
+    assert_eq!(unsafe { f(c, 2, &mut t) }, OK);
+    t
+}
+
+fn terminated(fmu: &Fmu, c: Comp) -> bool {
+    let f = sym!(
+        fmu,
+        b"fmi2GetBooleanStatus",
+        unsafe extern "C" fn(Comp, c_int, *mut c_int) -> Status
+    );
+    let mut v = 7;
+    assert_eq!(unsafe { f(c, 3, &mut v) }, OK);
+    v != 0
+}
+
+#[test]
+fn a_do_step_of_up_to_1e12_s_is_ok_at_rest_and_a_discard_at_the_work_bound_otherwise() {
+    let _quiet = quiet();
+    use servo_cylinder::fmi2::instance::DO_STEP_WORK_BOUND;
+    let fmu = Fmu::load();
+    let pilot = M::VARIANTS
+        .iter()
+        .find(|v| v.model_name == "ServoCylinder_PilotOperated")
+        .expect("the pilot-operated variant")
+        .token;
+    for h in [1e4, 1e6, 1e12] {
+        // The default experiment rests at the extended stop from about 1.1 s on: the rest of
+        // the step is free, and the outputs are those of the rest.
+        let log = Log(Mutex::new(Vec::new()));
+        let cb = callbacks(&log);
+        let c = instantiate_logging(&fmu, M::INSTANTIATION_TOKEN, &cb, 1);
+        initialize_without_stop_time(&fmu, c);
+        assert_eq!(fmu.do_step(c, 0.0, h), OK, "h = {h} s: {:?}", lines(&log));
+        assert_eq!(last_successful_time(&fmu, c), h);
+        let mut yv = [0.0; 2];
+        assert_eq!(fmu.get_real(c, &[vr("y"), vr("v")], &mut yv), OK);
+        assert_eq!(yv, [0.3, 0.0], "h = {h} s: held at the extended stop");
+        // A short step goes on from there.
+        assert_eq!(fmu.do_step(c, h, 1e-3), OK);
+        fmu.free(c);
+
+        // The switching PWM drive of the pilot stage never rests: the step stops at the work
+        // bound, says where, and the master goes on from there in shorter steps.
+        let log = Log(Mutex::new(Vec::new()));
+        let cb = callbacks(&log);
+        let c = instantiate_logging(&fmu, pilot, &cb, 1);
+        initialize_without_stop_time(&fmu, c);
+        assert_eq!(fmu.do_step(c, 0.0, h), DISCARD, "h = {h} s");
+        let reached = last_successful_time(&fmu, c);
+        assert!(
+            reached > 0.0 && reached < 1.0,
+            "h = {h} s: reached {reached} s"
+        );
+        assert!(
+            !terminated(&fmu, c),
+            "a step at the work bound does not terminate"
+        );
+        let last = lines(&log).last().cloned().unwrap_or_default();
+        assert!(
+            last.contains("[2] logStatusDiscard")
+                && last.contains(&format!("{DO_STEP_WORK_BOUND} internal step attempts"))
+                && last.contains(&format!("stopped at {reached} s")),
+            "{last}"
+        );
+        for k in 0..3 {
+            let t = reached + k as f64 * 1e-3;
+            assert_eq!(fmu.do_step(c, t, 1e-3), OK, "step from {t} s");
+        }
+        assert_eq!(last_successful_time(&fmu, c), reached + 3e-3);
+        fmu.free(c);
+    }
+}
+
+/// What each test of the logging matrix sends: fmi2SetDebugLogging(on, categories).
+type LoggingCall = (bool, &'static [&'static str]);
+
+/// The categories the FMU declares, as the logging rules treat them: `logAll` (or none named)
+/// stands for all; the others for themselves.
+fn enabled_after(logging_on: bool, calls: &[LoggingCall]) -> [bool; 3] {
+    // [logEvents, logStatusError, logStatusDiscard]; errors and discards are on from the start.
+    let mut on = [logging_on, true, true];
+    let names = ["logEvents", "logStatusError", "logStatusDiscard"];
+    for &(enable, cats) in calls {
+        for (k, name) in names.iter().enumerate() {
+            if cats.is_empty() || cats.contains(&"logAll") || cats.contains(name) {
+                on[k] = enable;
+            }
+        }
+    }
+    on
+}
+
+/// Which of logEvents, logStatusError and logStatusDiscard reach the logger of an instance
+/// after `calls`: an illegal call, a step through the end-stop impact, an unprovided status.
+fn delivered_after(fmu: &Fmu, logging_on: bool, calls: &[LoggingCall]) -> [bool; 3] {
+    let dl = sym!(
+        fmu,
+        b"fmi2SetDebugLogging",
+        unsafe extern "C" fn(Comp, c_int, usize, *const *const c_char) -> Status
+    );
+    let int_status = sym!(
+        fmu,
+        b"fmi2GetIntegerStatus",
+        unsafe extern "C" fn(Comp, c_int, *mut c_int) -> Status
+    );
+    let log = Log(Mutex::new(Vec::new()));
+    let cb = callbacks(&log);
+    let c = instantiate_logging(fmu, M::INSTANTIATION_TOKEN, &cb, logging_on as c_int);
+    for &(on, cats) in calls {
+        let names: Vec<CString> = cats.iter().map(|n| CString::new(*n).unwrap()).collect();
+        let ptrs: Vec<*const c_char> = names.iter().map(|n| n.as_ptr()).collect();
+        let p = if ptrs.is_empty() {
+            std::ptr::null()
+        } else {
+            ptrs.as_ptr()
+        };
+        assert_eq!(unsafe { dl(c, on as c_int, ptrs.len(), p) }, OK);
+    }
+    assert_eq!(fmu.call0(b"fmi2ExitInitializationMode", c), ERROR);
+    initialize_without_stop_time(fmu, c);
+    assert_eq!(fmu.do_step(c, 0.0, 2.0), OK);
+    let mut v = 0;
+    assert_eq!(unsafe { int_status(c, 0, &mut v) }, DISCARD);
+    fmu.free(c);
+    let seen = |cat: &str| {
+        lines(&log)
+            .iter()
+            .any(|l| l.contains(&format!("] {cat}: ")))
+    };
+    [
+        seen("logEvents"),
+        seen("logStatusError"),
+        seen("logStatusDiscard"),
+    ]
+}
+
+#[test]
+fn log_all_brings_back_error_messages_of_a_disabled_category() {
+    let _quiet = quiet();
+    let fmu = Fmu::load();
+    let log = Log(Mutex::new(Vec::new()));
+    let cb = callbacks(&log);
+    let c = instantiate_logging(&fmu, M::INSTANTIATION_TOKEN, &cb, 1);
+    let dl = sym!(
+        fmu,
+        b"fmi2SetDebugLogging",
+        unsafe extern "C" fn(Comp, c_int, usize, *const *const c_char) -> Status
+    );
+    assert_eq!(
+        unsafe { dl(c, 0, 1, [c"logStatusError".as_ptr()].as_ptr()) },
+        OK
+    );
+    assert_eq!(fmu.call0(b"fmi2ExitInitializationMode", c), ERROR);
+    assert!(lines(&log).is_empty(), "{:?}", lines(&log));
+    assert_eq!(unsafe { dl(c, 1, 1, [c"logAll".as_ptr()].as_ptr()) }, OK);
+    assert_eq!(fmu.call0(b"fmi2ExitInitializationMode", c), ERROR);
+    assert!(
+        lines(&log).last().is_some_and(|l| l.contains(
+            "[3] logStatusError: fmi2ExitInitializationMode: illegal call sequence: not allowed in state Instantiated"
+        )),
+        "{:?}",
+        lines(&log)
+    );
+    // A call naming an unknown category is refused whole: errors stay on.
+    assert_eq!(
+        unsafe {
+            dl(
+                c,
+                0,
+                2,
+                [c"logStatusError".as_ptr(), c"noSuchCategory".as_ptr()].as_ptr(),
+            )
+        },
+        ERROR
+    );
+    assert!(lines(&log)
+        .last()
+        .unwrap()
+        .contains("unknown log category \"noSuchCategory\""));
+    assert_eq!(fmu.call0(b"fmi2ExitInitializationMode", c), ERROR);
+    assert!(lines(&log)
+        .last()
+        .unwrap()
+        .contains("illegal call sequence"));
+    fmu.free(c);
+}
+
+#[test]
+fn log_categories_follow_every_sequence_of_enable_and_disable_calls() {
+    let _quiet = quiet();
+    let fmu = Fmu::load();
+    let calls: [LoggingCall; 12] = [
+        (true, &[]),
+        (false, &[]),
+        (true, &["logAll"]),
+        (false, &["logAll"]),
+        (true, &["logEvents"]),
+        (false, &["logEvents"]),
+        (true, &["logStatusError"]),
+        (false, &["logStatusError"]),
+        (true, &["logStatusDiscard"]),
+        (false, &["logStatusDiscard"]),
+        (true, &["logStatusError", "logStatusDiscard"]),
+        (false, &["logEvents", "logStatusDiscard"]),
+    ];
+    let mut sequences: Vec<Vec<LoggingCall>> = vec![vec![]];
+    sequences.extend(calls.iter().map(|&a| vec![a]));
+    for &a in &calls {
+        sequences.extend(calls.iter().map(|&b| vec![a, b]));
+    }
+    let mut seen_each = [[false; 2]; 3];
+    for logging_on in [false, true] {
+        for seq in &sequences {
+            let expected = enabled_after(logging_on, seq);
+            let got = delivered_after(&fmu, logging_on, seq);
+            assert_eq!(
+                got, expected,
+                "loggingOn = {logging_on}, fmi2SetDebugLogging calls {seq:?}: [logEvents, logStatusError, logStatusDiscard]"
+            );
+            for (k, &g) in got.iter().enumerate() {
+                seen_each[k][g as usize] = true;
+            }
+        }
+    }
+    // Every category was both delivered and withheld somewhere in the matrix.
+    assert_eq!(seen_each, [[true; 2]; 3]);
+}
+
+#[test]
+fn a_co_simulation_state_resumes_in_model_exchange_in_a_mode_it_can_continue_from_and_back() {
+    let _quiet = quiet();
+    let fmu = Fmu::load();
+    let me = Me::load(&fmu);
+    let nx = M::STATES.len();
+    let log = Log(Mutex::new(Vec::new()));
+    let cb = callbacks(&log);
+    let probe = [vr("y"), vr("v"), vr("p_A"), vr("p_B"), vr("x_v")];
+
+    // A co-simulation state past the end-stop impact, as bytes.
+    let cs = fmu.ready(&cb, &[]);
+    run(&fmu, cs, 0.0, 1.1, 1e-2);
+    let mut cs_out = [0.0; 5];
+    assert_eq!(fmu.get_real(cs, &probe, &mut cs_out), OK);
+    let mut s = std::ptr::null_mut();
+    assert_eq!(fmu.get_state(cs, &mut s), OK);
+    let cs_bytes = fmu.serialize(cs, s);
+    assert_eq!(fmu.free_state(cs, &mut s), OK);
+
+    // Into a model-exchange instance in Continuous-Time Mode: it stays there and integrates on.
+    let m = fmu.instantiate_as("me", M::INSTANTIATION_TOKEN, &cb, 0);
+    assert_eq!(fmu.setup(m, 1e-6, 10.0), OK);
+    assert_eq!(fmu.call0(b"fmi2EnterInitializationMode", m), OK);
+    assert_eq!(fmu.call0(b"fmi2ExitInitializationMode", m), OK);
+    let mut info = EventInfo::default();
+    assert_eq!(unsafe { (me.new_discrete)(m, &mut info) }, OK);
+    assert_eq!(fmu.call0(b"fmi2EnterContinuousTimeMode", m), OK);
+    let mut s = std::ptr::null_mut();
+    assert_eq!(fmu.deserialize(m, &cs_bytes, &mut s), OK);
+    assert_eq!(fmu.set_state(m, s), OK);
+    assert_eq!(fmu.free_state(m, &mut s), OK);
+    let mut me_out = [0.0; 5];
+    assert_eq!(fmu.get_real(m, &probe, &mut me_out), OK);
+    assert_eq!(me_out, cs_out, "the same point");
+    let (mut x, mut dx) = (vec![0.0; nx], vec![0.0; nx]);
+    unsafe {
+        assert_eq!((me.get_x)(m, x.as_mut_ptr(), nx), OK);
+        assert_eq!((me.get_dx)(m, dx.as_mut_ptr(), nx), OK);
+        for (xi, di) in x.iter_mut().zip(&dx) {
+            *xi += 1e-5 * di;
+        }
+        assert_eq!((me.set_time)(m, 1.1 + 1e-5), OK);
+        assert_eq!((me.set_x)(m, x.as_ptr(), nx), OK, "{:?}", lines(&log));
+    }
+    let mut y = [0.0];
+    assert_eq!(fmu.get_real(m, &[vr("y")], &mut y), OK);
+    assert_eq!(y[0], 0.3, "still at the stop");
+
+    // A fresh model-exchange instance has no mode of its own yet: the state resumes in Event
+    // Mode, from which the master enters Continuous-Time Mode.
+    let fresh = fmu.instantiate_as("fresh", M::INSTANTIATION_TOKEN, &cb, 0);
+    let mut s = std::ptr::null_mut();
+    assert_eq!(fmu.deserialize(fresh, &cs_bytes, &mut s), OK);
+    assert_eq!(fmu.set_state(fresh, s), OK);
+    assert_eq!(fmu.free_state(fresh, &mut s), OK);
+    assert_eq!(unsafe { (me.set_x)(fresh, x.as_ptr(), nx) }, ERROR);
+    assert!(lines(&log)
+        .last()
+        .unwrap()
+        .contains("not allowed in state EventMode"));
+    assert_eq!(fmu.call0(b"fmi2EnterContinuousTimeMode", fresh), OK);
+    assert_eq!(unsafe { (me.set_x)(fresh, x.as_ptr(), nx) }, OK);
+    fmu.free(fresh);
+
+    // Back: the model-exchange state, at 1.1 + 1e-5 s in Continuous-Time Mode, resumes in a
+    // co-simulation instance at a completed step there.
+    let mut s = std::ptr::null_mut();
+    assert_eq!(fmu.get_state(m, &mut s), OK);
+    let me_bytes = fmu.serialize(m, s);
+    assert_eq!(fmu.free_state(m, &mut s), OK);
+    let mut me_now = [0.0; 5];
+    assert_eq!(fmu.get_real(m, &probe, &mut me_now), OK);
+    let mut s = std::ptr::null_mut();
+    assert_eq!(fmu.deserialize(cs, &me_bytes, &mut s), OK);
+    assert_eq!(fmu.set_state(cs, s), OK);
+    assert_eq!(fmu.free_state(cs, &mut s), OK);
+    assert_eq!(last_successful_time(&fmu, cs), 1.1 + 1e-5);
+    let mut back = [0.0; 5];
+    assert_eq!(fmu.get_real(cs, &probe, &mut back), OK);
+    assert_eq!(back, me_now, "the same point");
+    assert_eq!(fmu.do_step(cs, 1.1 + 1e-5, 1e-3), OK);
+    assert_eq!(fmu.get_real(cs, &[vr("y")], &mut y), OK);
+    assert_eq!(y[0], 0.3, "still at the stop");
+    fmu.free(m);
+    fmu.free(cs);
 }

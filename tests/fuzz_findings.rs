@@ -167,3 +167,78 @@ fn a_switching_pwm_drive_above_5_khz_is_refused_and_the_averaged_one_accepted() 
     assert_eq!(pilot_operated_with(0.0, 1, 5e3).1, Status::Ok);
     assert_eq!(pilot_operated_with(0.0, 2, 2e4).1, Status::Ok);
 }
+
+/// Accepted and rejected internal steps of the instance so far.
+fn work(inst: &Instance<M>) -> u64 {
+    let s = inst.model().expect("initialized").stats();
+    s.steps + s.rejected
+}
+
+#[test]
+fn a_step_of_1e6_s_at_rest_costs_what_a_1_ms_step_at_rest_costs() {
+    // An independent fuzzer found one fmi2DoStep(0, 1e6) taking 164 s: time at rest was
+    // integrated like any other.
+    let at_rest = || {
+        let (mut inst, s) = instance(0.0, 1e-6, &[]);
+        assert_eq!(s, Status::Ok);
+        for k in 0..5 {
+            assert_eq!(inst.do_step(k as f64, 1.0), Status::Ok);
+        }
+        inst
+    };
+    let cost = |h: f64| {
+        let mut inst = at_rest();
+        let before = work(&inst);
+        assert_eq!(inst.do_step(5.0, h), Status::Ok, "h = {h} s");
+        work(&inst) - before
+    };
+    let (short, long) = (cost(1e-3), cost(1e6));
+    assert!(long <= short.max(1), "1 ms: {short} steps, 1e6 s: {long}");
+    // From the start, a step of 1e12 s costs no more than 10 s integrated in one step: the
+    // transient into the end stop, then nothing.
+    let from_start = |h: f64| {
+        let (mut inst, _) = instance(0.0, 1e-6, &[]);
+        assert_eq!(inst.do_step(0.0, h), Status::Ok, "h = {h} s");
+        work(&inst)
+    };
+    let (ten, huge) = (from_start(10.0), from_start(1e12));
+    assert!(huge <= ten, "10 s: {ten} steps, 1e12 s: {huge}");
+}
+
+#[test]
+fn every_fmus_default_experiment_stays_well_within_the_do_step_work_bound() {
+    use servo_cylinder::fmi2::instance::DO_STEP_WORK_BOUND;
+    let mut fmus = vec![("ServoCylinder", M::INSTANTIATION_TOKEN, 2.0)];
+    fmus.extend(
+        M::VARIANTS
+            .iter()
+            .map(|v| (v.model_name, v.token, v.stop_time)),
+    );
+    for (name, token, stop) in fmus {
+        // In fmpy's default 500 output steps, and in one step.
+        for n in [500, 1] {
+            let mut inst = Instance::<M>::new(Interface::CoSimulation, token, None, None, false)
+                .map_err(|e| e.1)
+                .expect("instantiate");
+            assert_eq!(inst.setup_experiment(None, 0.0, Some(stop)), Status::Ok);
+            assert_eq!(inst.enter_initialization_mode(), Status::Ok);
+            assert_eq!(inst.exit_initialization_mode(), Status::Ok);
+            let h = stop / n as f64;
+            let mut most = 0;
+            for k in 0..n {
+                assert_eq!(
+                    inst.do_step(k as f64 * h, h),
+                    Status::Ok,
+                    "{name}, {n} steps"
+                );
+                most = most.max(inst.model().expect("initialized").solver.attempts);
+            }
+            println!("{name}: {n} steps of {h} s, at most {most} step attempts in one");
+            let margin = if n == 1 { 1 } else { 100 };
+            assert!(
+                most * margin < DO_STEP_WORK_BOUND,
+                "{name}, {n} steps: {most}"
+            );
+        }
+    }
+}

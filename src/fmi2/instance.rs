@@ -25,13 +25,17 @@ pub enum Phase {
 }
 
 impl Phase {
-    /// The phase an FMU state taken in `self` resumes in on an instance of `interface`: the
-    /// model's state (time, states, modes) means the same to both, so a co-simulation state
-    /// continues in Event Mode (a failed step as Terminated) and a model-exchange state at a
-    /// completed step.
-    fn carried_to(self, interface: Interface) -> Phase {
+    /// The phase an FMU state taken in `self` resumes in on an instance of `interface` that is
+    /// in phase `now`: the model's state (time, states, modes) means the same to both. A
+    /// co-simulation state, taken at a completed step where the modes are settled, continues
+    /// in the receiver's own mode if that is Continuous-Time Mode and in Event Mode otherwise
+    /// (a failed step as Terminated); a model-exchange state continues at a completed step.
+    fn carried_to(self, interface: Interface, now: Phase) -> Phase {
         match (self, interface) {
-            (Phase::StepComplete, Interface::ModelExchange) => Phase::EventMode,
+            (Phase::StepComplete, Interface::ModelExchange) => match now {
+                Phase::ContinuousTimeMode => Phase::ContinuousTimeMode,
+                _ => Phase::EventMode,
+            },
             (Phase::StepFailed, Interface::ModelExchange) => Phase::Terminated,
             (Phase::EventMode | Phase::ContinuousTimeMode, Interface::CoSimulation) => {
                 Phase::StepComplete
@@ -124,8 +128,8 @@ pub struct Instance<M: Model> {
     /// The interface this instance was instantiated for.
     pub interface: Interface,
     log_sink: Option<LogSink>,
-    logging_on: bool,
-    /// Per category of [`LOG_CATEGORIES`]: enabled by fmi2SetDebugLogging.
+    /// Per category of [`LOG_CATEGORIES`]: its messages reach the master (see
+    /// [`Self::set_debug_logging`]).
     categories: Vec<bool>,
     pub phase: Phase,
     reals: Vec<f64>,
@@ -195,8 +199,21 @@ fn enum_start_values<M: Model>() -> Vec<i32> {
     M::ENUM_VARIABLES.iter().map(|v| v.start).collect()
 }
 
+/// The category of [`LOG_CATEGORIES`] that stands for all of them in fmi2SetDebugLogging.
+const LOG_ALL: &str = "logAll";
+
+/// The categories of debug output: enabled at fmi2Instantiate only with loggingOn.
+const DEBUG_CATEGORIES: &[&str] = &["logEvents", LOG_ALL];
+
 /// The finest relative tolerance the integrator is asked to honour.
 pub const MIN_TOLERANCE: f64 = 1e-12;
+
+/// The most work one fmi2DoStep does, in internal step attempts (accepted, rejected and the
+/// trials that locate events), however long the step; a model's own budget for a short step
+/// may be lower. Past it the model stops at the last point it reached and the step returns
+/// fmi2Discard, from which the master can go on. A count, not a clock, so that a run is
+/// deterministic; the README (Robustness) gives the measurements behind it.
+pub const DO_STEP_WORK_BOUND: u64 = 100_000;
 
 /// Relative closeness of two communication points: float noise such as 1/60 s steps summed
 /// by the master must not be mistaken for a skipped or repeated step.
@@ -262,8 +279,11 @@ impl<M: Model> Instance<M> {
         let inst = Instance {
             interface,
             log_sink,
-            logging_on,
-            categories: vec![true; LOG_CATEGORIES.len()],
+            // Errors, warnings and discards are not debug output: on from the start.
+            categories: LOG_CATEGORIES
+                .iter()
+                .map(|(name, _)| logging_on || !DEBUG_CATEGORIES.contains(name))
+                .collect(),
             phase: Phase::Instantiated,
             reals: start_values::<M>(),
             input_rates: vec![f64::NAN; M::VARIABLES.len()],
@@ -293,16 +313,10 @@ impl<M: Model> Instance<M> {
             .is_none_or(|i| self.categories[i])
     }
 
-    /// Errors and warnings reach the master whatever the debug-logging switch says (they are
-    /// not debug output); informational lines need logging on and their category enabled.
+    /// A message reaches the master when its category is enabled, whatever its status.
     pub fn log(&self, status: Status, category: &str, message: &str) {
         let Some(sink) = &self.log_sink else { return };
-        let wanted = if status == Status::Ok {
-            self.logging_on && self.category_on(category)
-        } else {
-            self.category_on(category)
-        };
-        if wanted {
+        if self.category_on(category) {
             sink(status, category, message);
         }
     }
@@ -344,22 +358,27 @@ impl<M: Model> Instance<M> {
         self.check_interface(function, Interface::CoSimulation, mask)
     }
 
+    /// fmi2SetDebugLogging: enables (`on`) or disables each category named, every category
+    /// when none is named or `logAll` is (it stands for all of them); the others stay as they
+    /// were. A name that is not a category refuses the whole call and changes nothing.
     pub fn set_debug_logging(&mut self, on: bool, categories: &[String]) -> Status {
-        self.logging_on = on;
-        if categories.is_empty() {
-            self.categories.iter_mut().for_each(|c| *c = on);
-            return Status::Ok;
-        }
+        let mut named = Vec::with_capacity(categories.len());
         for c in categories {
             match LOG_CATEGORIES.iter().position(|(n, _)| n == c) {
-                Some(i) => self.categories[i] = on,
+                Some(i) => named.push(i),
                 None => {
                     let known: Vec<&str> = LOG_CATEGORIES.iter().map(|c| c.0).collect();
                     return self.error(&format!(
-                        "fmi2SetDebugLogging: unknown log category {c:?}; known: {}",
+                        "fmi2SetDebugLogging: unknown log category {c:?}; known: {}; nothing was changed",
                         known.join(", ")
                     ));
                 }
+            }
+        }
+        let all = named.is_empty() || named.iter().any(|&i| LOG_CATEGORIES[i].0 == LOG_ALL);
+        for (i, enabled) in self.categories.iter_mut().enumerate() {
+            if all || named.contains(&i) {
+                *enabled = on;
             }
         }
         Status::Ok
@@ -703,7 +722,7 @@ impl<M: Model> Instance<M> {
 
     /// True when mode switches are worth describing: someone listens to logEvents.
     fn wants_events(&self) -> bool {
-        self.log_sink.is_some() && self.logging_on && self.category_on("logEvents")
+        self.log_sink.is_some() && self.category_on("logEvents")
     }
 
     pub fn do_step(&mut self, t: f64, h: f64) -> Status {
@@ -759,12 +778,24 @@ impl<M: Model> Instance<M> {
         let span = self.computed.clone();
         if let Some(vr) = first_non_finite(&self.reals[span.clone()]).map(|k| span.start + k) {
             let (name, value) = (M::VARIABLES[vr].name, self.reals[vr]);
-            result = Err(StepFailure(format!("output {name} became {value}")));
+            result = Err(StepFailure::terminal(format!(
+                "output {name} became {value}"
+            )));
         }
         match result {
             Ok(()) => {
                 self.time = t_end;
                 Status::Ok
+            }
+            // A point the model can go on from: the instance stays at a completed step there.
+            Err(f) if f.resumable => {
+                self.time = reached;
+                self.log(
+                    Status::Discard,
+                    "logStatusDiscard",
+                    &format!("fmi2DoStep: step from {t} s to {t_end} s stopped at {reached} s: {}; continue with fmi2DoStep from fmi2LastSuccessfulTime = {reached} s in shorter steps, or restore an FMU state (fmi2Terminated = false)", f.message),
+                );
+                Status::Discard
             }
             Err(f) => {
                 self.time = reached;
@@ -773,7 +804,7 @@ impl<M: Model> Instance<M> {
                 self.log(
                     Status::Discard,
                     "logStatusDiscard",
-                    &format!("fmi2DoStep: step from {t} s to {t_end} s stopped at {reached} s: {}; the simulation cannot continue (fmi2Terminated = true)", f.0),
+                    &format!("fmi2DoStep: step from {t} s to {t_end} s stopped at {reached} s: {}; the simulation cannot continue (fmi2Terminated = true)", f.message),
                 );
                 Status::Discard
             }
@@ -919,7 +950,7 @@ impl<M: Model> Instance<M> {
     /// Restores a blob from [`Self::save_state`]; on any error the instance is left unchanged.
     pub fn restore_state(&mut self, blob: &[u8]) -> Result<(), String> {
         let s = Self::decode_state(blob)?;
-        self.phase = s.phase.carried_to(self.interface);
+        self.phase = s.phase.carried_to(self.interface, self.phase);
         self.start_time = s.start_time;
         self.stop_time = s.stop_time;
         self.tolerance = s.tolerance;

@@ -198,7 +198,23 @@ pub type EventSink<'a> = Option<&'a mut dyn FnMut(f64, &str)>;
 
 /// Why a step stopped short; the model stays at its last good point, at `Model::time`.
 #[derive(Debug)]
-pub struct StepFailure(pub String);
+pub struct StepFailure {
+    pub message: String,
+    /// The step spent the work bound of one fmi2DoStep
+    /// ([`DO_STEP_WORK_BOUND`](instance::DO_STEP_WORK_BOUND)): the point reached is one the
+    /// simulation can go on from. Otherwise it cannot continue.
+    pub resumable: bool,
+}
+
+impl StepFailure {
+    /// A failure the simulation cannot continue from.
+    pub fn terminal(message: String) -> Self {
+        StepFailure {
+            message,
+            resumable: false,
+        }
+    }
+}
 
 /// What a model must provide to be served by this layer.
 pub trait Model: Sized + Send + 'static {

@@ -14,6 +14,7 @@ use crate::components::piston::PistonMode;
 use crate::components::spool_dynamics::SpoolMode;
 use crate::components::spool_valve::SpoolValve;
 use crate::components::valves::{Ports, ValveDynamics, ValveModel};
+use crate::fmi2::instance::DO_STEP_WORK_BOUND;
 use crate::fmi2::state_blob::{Reader, Writer};
 use crate::fmi2::{EnumVariable, EventSink, Model, StateVariable, StepFailure, Variable, Variant};
 use crate::solver::{HybridSystem, Rosenbrock, Stats};
@@ -941,6 +942,80 @@ impl Rest {
     }
 }
 
+/// Steps longer than this \[s\] of an autonomous system are integrated in pieces, each checked
+/// for rest ([`ServoCylinder::integrate_bounded`]): ten times the longest step a test or a
+/// shipped scenario takes, whose steps are so integrated whole.
+const LONG_STEP: f64 = 10.0;
+/// The first piece of a long step \[s\]; each next one is twice as long.
+const REST_PROBE: f64 = 1e-2;
+
+impl ServoCylinder {
+    /// Integrates to `t_end` within the solver's step budget for the span, at most
+    /// [`DO_STEP_WORK_BOUND`] step attempts. A long step of an autonomous system goes in pieces
+    /// of doubling length, and the first piece that leaves it at rest (no switch, no kink, no
+    /// state moved by more than [`REST_FRACTION`] of its tolerance) ends the step: an
+    /// autonomous system at rest stays there, so simulated time at rest costs one short piece,
+    /// however long the step.
+    fn integrate_bounded(
+        &mut self,
+        t_end: f64,
+        autonomous: bool,
+        event: &mut EventSink,
+    ) -> Result<(), StepFailure> {
+        let h = t_end - self.t;
+        let long = autonomous && h > LONG_STEP;
+        let bound = self.solver.budget(h).min(DO_STEP_WORK_BOUND);
+        let (mut piece, mut used) = (REST_PROBE, 0);
+        loop {
+            let to = if long {
+                (self.t + piece).min(t_end)
+            } else {
+                t_end
+            };
+            let (x0, before) = (self.x, self.solver.stats);
+            let budget = bound.saturating_sub(used);
+            let result = (self.solver).integrate_within(
+                &mut self.sys,
+                &mut self.t,
+                &mut self.x,
+                to,
+                event,
+                budget,
+            );
+            used += self.solver.attempts;
+            match result {
+                Err(f) if f.over_budget => {
+                    return Err(StepFailure {
+                        message: format!(
+                        "the work bound of a {h} s step, {bound} internal step attempts, is spent"
+                    ),
+                        resumable: true,
+                    })
+                }
+                Err(f) => return Err(StepFailure::terminal(f.message)),
+                Ok(()) if to == t_end => return Ok(()),
+                Ok(()) => {}
+            }
+            let after = self.solver.stats;
+            if after.events == before.events && after.kinks == before.kinks && self.still_since(&x0)
+            {
+                self.t = t_end;
+                return Ok(());
+            }
+            piece *= 2.0;
+        }
+    }
+
+    /// No state moved from `x0` by more than [`REST_FRACTION`] of its absolute tolerance.
+    fn still_since(&self, x0: &[f64; N_STATES]) -> bool {
+        let rtol = self.solver.rtol;
+        (0..N_STATES).all(|i| {
+            let atol = rtol * (self.nominals[i] + x0[i].abs());
+            (self.x[i] - x0[i]).abs() <= REST_FRACTION * atol
+        })
+    }
+}
+
 impl ServoCylinder {
     pub fn stats(&self) -> Stats {
         self.solver.stats
@@ -1164,20 +1239,13 @@ impl Model for ServoCylinder {
             return Ok(());
         }
         let (x0, events0) = (self.x, self.solver.stats.events);
-        let result = self
-            .solver
-            .integrate(&mut self.sys, &mut self.t, &mut self.x, t_end, &mut event)
-            .map_err(|f| StepFailure(f.message));
+        let result = self.integrate_bounded(t_end, autonomous, &mut event);
         if self.sys.p.motion_input {
             // Keep the piston states equal to the imposed motion (for outputs and FMU state).
             let pt = self.sys.point(self.t, &self.x);
             (self.x[Y], self.x[V]) = (pt.y, pt.v);
         }
-        let rtol = self.solver.rtol;
-        let still = (0..N_STATES).all(|i| {
-            let atol = rtol * (self.nominals[i] + x0[i].abs());
-            (self.x[i] - x0[i]).abs() <= REST_FRACTION * atol
-        });
+        let still = self.still_since(&x0);
         let at_rest = result.is_ok() && autonomous && still && self.solver.stats.events == events0;
         self.rest = at_rest.then_some(Rest {
             h,

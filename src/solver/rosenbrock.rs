@@ -192,6 +192,9 @@ pub struct Rosenbrock<const N: usize> {
     /// cavitating position servo needs 2·10³ steps per second at rtol 1e-5, 8·10⁴ at 1e-10).
     pub max_steps: u64,
     pub max_steps_per_second: f64,
+    /// Step attempts of the last `integrate` call, as the budget counts them (accepted,
+    /// rejected, a location's trials); not FMU state.
+    pub attempts: u64,
     /// Take Dormand–Prince steps while the problem is not stiff at the step its accuracy
     /// allows, ROS34PW2 steps where it is (off: ROS34PW2 throughout). A configuration, not
     /// state.
@@ -286,6 +289,8 @@ pub const REUSE_W: f64 = 0.2;
 #[derive(Debug)]
 pub struct IntegrationFailure {
     pub message: String,
+    /// The step budget ran out: (t, x) hold a good point the integration can go on from.
+    pub over_budget: bool,
 }
 
 impl<const N: usize> Rosenbrock<N> {
@@ -300,6 +305,7 @@ impl<const N: usize> Rosenbrock<N> {
             h_max: 1e-2,
             max_steps: 50_000,
             max_steps_per_second: 5e5,
+            attempts: 0,
             switching: false,
             explicit: false,
             implicit_votes: 0,
@@ -532,6 +538,13 @@ impl<const N: usize> Rosenbrock<N> {
         Some((err / na.max(1) as f64).sqrt())
     }
 
+    /// The step attempts one `integrate` call over `span` seconds may take: `max_steps` plus
+    /// `max_steps_per_second` per second.
+    pub fn budget(&self, span: f64) -> u64 {
+        let per_span = (self.max_steps_per_second * span) as u64; // saturates
+        self.max_steps.saturating_add(per_span)
+    }
+
     /// Integrates `sys` from (t, x) to `t_end`, switching modes on the way; `log` hears of
     /// every switch. On failure (t, x) hold the last good point.
     pub fn integrate<S: HybridSystem<N>>(
@@ -541,6 +554,20 @@ impl<const N: usize> Rosenbrock<N> {
         x: &mut [f64; N],
         t_end: f64,
         log: &mut EventLog,
+    ) -> Result<(), IntegrationFailure> {
+        let budget = self.budget((t_end - *t).max(0.0));
+        self.integrate_within(sys, t, x, t_end, log, budget)
+    }
+
+    /// [`Self::integrate`] within `budget` step attempts.
+    pub fn integrate_within<S: HybridSystem<N>>(
+        &mut self,
+        sys: &mut S,
+        t: &mut f64,
+        x: &mut [f64; N],
+        t_end: f64,
+        log: &mut EventLog,
+        budget: u64,
     ) -> Result<(), IntegrationFailure> {
         let scale = sys.scale();
         // The moving states, packed once: the active set is fixed within a configuration (a
@@ -576,9 +603,8 @@ impl<const N: usize> Rosenbrock<N> {
         // the end of an accepted step (f_end, copied once the step's linearisation is done).
         let mut f_here = true;
         let (mut f_end, mut xn) = ([0.0; N], [0.0; N]);
-        let mut steps = 0u64;
+        self.attempts = 0;
         let span = (t_end - *t).max(0.0);
-        let budget = self.max_steps + (self.max_steps_per_second * span) as u64;
         let eps_t = 1e-12 * t_end.abs().max(1.0);
         // The longest step the next one can be: the cap, or the span of a call (the master's
         // communication step, which steps land on).
@@ -591,6 +617,7 @@ impl<const N: usize> Rosenbrock<N> {
             if f0.iter().any(|v| !v.is_finite()) {
                 return Err(IntegrationFailure {
                     message: format!("non-finite derivative at t = {t} s, state {x:?}"),
+                    over_budget: false,
                 });
             }
             let aged = self.jac_age >= MAX_JACOBIAN_AGE;
@@ -645,6 +672,7 @@ impl<const N: usize> Rosenbrock<N> {
                 if h < 1e-14 * t.abs().max(1.0) {
                     return Err(IntegrationFailure {
                         message: format!("step size underflow (h = {h:e} s) at t = {t} s"),
+                        over_budget: false,
                     });
                 }
                 // The explicit step evaluates its last stage at the step's end: that is the
@@ -665,8 +693,8 @@ impl<const N: usize> Rosenbrock<N> {
                     size_factor
                 };
                 let ok = attempt.filter(|e| e.is_finite() && sys.admissible(&xn));
-                steps += 1; // every attempt counts against the budget
-                if steps > budget {
+                self.attempts += 1; // every attempt counts against the budget
+                if self.attempts > budget {
                     return Err(over_budget(budget, span));
                 }
                 if !self.explicit && !fresh && ok.is_none_or(|e| e > FRESH_JACOBIAN_ERROR) {
@@ -695,7 +723,7 @@ impl<const N: usize> Rosenbrock<N> {
                         let kinks = (sides, turned);
                         let (tau, xe, tries, _, err_tau) =
                             self.locate(sys, x, &lin, (h, &xn, err), idx, kinks, false);
-                        steps += tries;
+                        self.attempts += tries;
                         if err_tau <= 1.0 && sys.admissible(&xe) {
                             self.stats.steps += 1;
                             self.stats.explicit_steps += u64::from(self.explicit);
@@ -752,7 +780,7 @@ impl<const N: usize> Rosenbrock<N> {
                     let kinks = (sides, turned);
                     let (tau, xe, tries, switched, _) =
                         self.locate(sys, x, &lin, (h, &xn, err), idx, kinks, events);
-                    steps += tries; // the location's trial steps count against the budget
+                    self.attempts += tries; // the location's trial steps count against the budget
                     *t += tau;
                     *x = xe;
                     if switched {
@@ -947,6 +975,7 @@ fn over_budget(budget: u64, span: f64) -> IntegrationFailure {
         message: format!(
             "more than {budget} internal step attempts for {span} s of simulated time (the step budget)"
         ),
+        over_budget: true,
     }
 }
 
