@@ -620,8 +620,11 @@ fn fmu_state_round_trips_through_bytes_into_another_instance_bit_identically() {
     assert!(lines(&log).last().unwrap().contains("format version 99"));
     assert!(bad.is_null());
     assert_eq!(fmu.set_state(b, std::ptr::null_mut()), ERROR);
+    // Foreign memory as large as a state handle and initialized, so that the refusal reads
+    // defined bytes wherever the handle keeps its magic.
+    let mut foreign = [x; 8];
     assert_eq!(
-        fmu.set_state(b, &mut x as *mut u64 as *mut c_void),
+        fmu.set_state(b, foreign.as_mut_ptr() as *mut c_void),
         ERROR,
         "a foreign pointer"
     );
