@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Runs every test of the project on a fresh machine: formatting and lints, the Rust unit and
 # integration tests (components, seed claims, the C ABI of the built library), then the
-# packaged FMU under fmpy and libcosim against an independent scipy reference. Installs what
-# it needs: a Python venv in target/venv with the pinned packages of tests/python/requirements.txt.
+# packaged FMU under fmpy, libcosim and a Rust master (rust-fmi) against an independent scipy
+# reference and against each other. Installs what it needs: libclang-dev for the Rust master's
+# bindgen, a Python venv in target/venv with the pinned packages of tests/python/requirements.txt.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -26,6 +27,16 @@ valgrind --error-exitcode=1 --leak-check=full --errors-for-leak-kinds=definite,i
 # Fuzzing: a short bounded libFuzzer run of random FMI call sequences through the C ABI
 # (the long campaign's figures are in the README).
 bash tests/fuzz.sh 20000
+
+# The third master and the C-signature check (tests/rust-master, its own package and lock file:
+# rust-fmi's importer and fmi-sys, whose bindgen build needs libclang). Its tests check the
+# packaged FMU's exports; tests/python/test_rust_master.py runs its binary against fmpy.
+dpkg -s libclang-dev >/dev/null 2>&1 || { apt-get update -qq && apt-get install -y -qq libclang-dev; }
+master=tests/rust-master/Cargo.toml
+cargo fmt --check --manifest-path "$master"
+cargo clippy --release --all-targets --manifest-path "$master" -- -D warnings
+cargo build --release --manifest-path "$master"
+SERVO_FMU="$PWD/target/fmu/ServoCylinder.fmu" cargo test --release --manifest-path "$master"
 
 venv=target/venv
 req=tests/python/requirements.txt
