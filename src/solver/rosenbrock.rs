@@ -17,6 +17,7 @@
 use super::dopri;
 use super::linalg::Lu;
 use super::{kink_crossing, kink_sides, max_event, turned_kinks, EventLog, HybridSystem};
+use crate::ad::Real;
 
 const GAMMA: f64 = 0.435_866_521_508_459;
 /// Stage weights α_ij (state arguments) and γ_ij (Jacobian couplings), lower triangular.
@@ -227,8 +228,10 @@ pub struct Rosenbrock<const N: usize> {
 
 /// Attempts a Newton matrix W must have served before the stages switch from the LU
 /// substitutions to a product with W⁻¹ (formed once, n substitutions): the product has no chain
-/// of dependent rows, which pays once W is kept for long (the real-time S3: 74 → 69 ms), but
-/// not for a W refactored every other step (S2: +9 % when always inverted).
+/// of dependent rows, which pays once W is kept for long, but not for a W refactored every
+/// other step. Callgrind instructions in fmi2DoStep of the bench scenarios at rtol 1e-6
+/// (`valgrind --tool=callgrind servo-bench cabi ...`, bench/README.md): against never
+/// inverting, S3 −0.16 % and S2 +0.17 %; always inverting costs S2 +0.58 %.
 pub const W_AGE_FOR_INVERSE: u32 = 2;
 
 /// Precision, relative to the step, to which a kink is located: a step that misses it by δ
@@ -911,12 +914,12 @@ fn spectral_radius<const N: usize>(a: &[[f64; N]; N], n: usize) -> f64 {
         if !(norm > 0.0 && norm.is_finite()) {
             return if norm == 0.0 { 0.0 } else { f64::INFINITY };
         }
-        log_growth += norm.ln();
+        log_growth += Real::ln(norm);
         for (vi, wi) in v[..n].iter_mut().zip(&w[..n]) {
             *vi = wi / norm;
         }
     }
-    (log_growth / ITERATIONS as f64).exp()
+    Real::exp(log_growth / ITERATIONS as f64)
 }
 
 /// The step-size ratio that would bring the error norm `err` of an order-2 estimate to 0.9³
@@ -930,7 +933,7 @@ fn size_factor(err: f64) -> f64 {
 /// error — a fifth of the cost of libm's correctly rounded cbrt and a division.
 fn inv_cbrt(x: f64) -> f64 {
     if !(x.is_finite() && x > 0.0) {
-        return x.cbrt().recip();
+        return libm::cbrt(x).recip();
     }
     // log2 y = −(log2 x)/3 on the bits, which are ≈ 2^52 (log2 + 1023 − 0.045).
     const MAGIC: u64 = (4.0 / 3.0 * 4_503_599_627_370_496.0 * (1023.0 - 0.045_046_5)) as u64;

@@ -3,17 +3,23 @@
 //! Every run goes through the same generic FMI instance the C ABI drives (instantiate, set up,
 //! set parameters and inputs, initialize, step, read outputs). See `usage()` for the commands.
 
+#![deny(unsafe_code)]
+
 mod doc;
 mod plot;
 mod run;
 mod scenario;
+mod win64;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use fmi_schema::fmi2::Fmi2ModelDescription;
+use servo_cylinder::fmi2::declare::Enumeration;
+use servo_cylinder::fmi2::description::to_xml;
 use servo_cylinder::fmi2::{Causality, Model};
-use servo_cylinder::model::variables::MODEL_DESCRIPTION_XML;
-use servo_cylinder::model::variables::{self, controlmode, supplymodel, vr, vr_enum};
+use servo_cylinder::model::params::{Control, Supply};
+use servo_cylinder::model::variables::{self, enum_vr, real_vr};
 use servo_cylinder::ExportedModel;
 
 use scenario::Scenario;
@@ -46,6 +52,10 @@ usage:
   cargo fmu show NAME             print a shipped scenario's TOML (a start for your own file)
   cargo fmu doc [--out FILE]      write the FMU's documentation/index.html (default: stdout)
   cargo fmu --variables-md        print the README's variable table
+  cargo fmu variables             print every declared variable as JSON (name, value reference,
+                                  unit, start, range, description, enumeration items)
+  cargo fmu model-description     write each FMU's modelDescription.xml into modelDescription/
+                                  (the checked-in copies a test compares with the declarations)
 
 run options:
   --out-dir DIR                   where NAME.csv and NAME.png go (default: target/fmu)
@@ -86,13 +96,10 @@ fn package(release_dir: &Path, fmu_dir: &Path) -> Result<Vec<PathBuf>, String> {
     let binary = std::fs::read(&so)
         .map_err(|e| format!("cannot read {}: {e} (build with --release)", so.display()))?;
     std::fs::create_dir_all(fmu_dir).map_err(|e| e.to_string())?;
-    let fmus = std::iter::once((variables::MODEL_IDENTIFIER, MODEL_DESCRIPTION_XML)).chain(
-        ExportedModel::VARIANTS
-            .iter()
-            .map(|v| (v.model_name, v.model_description)),
-    );
+    let dll = win64::binary();
     let mut paths = Vec::new();
-    for (name, xml) in fmus {
+    for (name, md) in model_descriptions()? {
+        let xml = to_xml(&md)?;
         let path = fmu_dir.join(format!("{name}.fmu"));
         let file = std::fs::File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?;
         let mut zip = zip::ZipWriter::new(file);
@@ -108,8 +115,14 @@ fn package(release_dir: &Path, fmu_dir: &Path) -> Result<Vec<PathBuf>, String> {
             &format!("binaries/linux64/{}.so", variables::MODEL_IDENTIFIER),
             &binary,
         )?;
+        if let Some(dll) = &dll {
+            add(
+                &format!("binaries/win64/{}.dll", variables::MODEL_IDENTIFIER),
+                dll,
+            )?;
+        }
         // FMI 2.0 §2.3: documentation/index.html is the entry point.
-        add("documentation/index.html", doc::index_html(xml).as_bytes())?;
+        add("documentation/index.html", doc::index_html(&md).as_bytes())?;
         add("documentation/model.md", doc::MODEL_MD.as_bytes())?;
         add(
             "documentation/parameterisation.md",
@@ -119,6 +132,83 @@ fn package(release_dir: &Path, fmu_dir: &Path) -> Result<Vec<PathBuf>, String> {
         paths.push(path);
     }
     Ok(paths)
+}
+
+/// The model descriptions of the full FMU and of each variant, built from the declarations.
+fn model_descriptions() -> Result<Vec<(&'static str, Fmi2ModelDescription)>, String> {
+    let full = std::iter::once((variables::MODEL_NAME, variables::model_description(None)));
+    let variants = ExportedModel::VARIANTS
+        .iter()
+        .map(|v| (v.model_name, variables::model_description(Some(&v.decl))));
+    full.chain(variants)
+        .map(|(name, md)| md.map(|md| (name, md)))
+        .collect()
+}
+
+/// Writes each FMU's modelDescription.xml into `dir` (the checked-in copies under
+/// modelDescription/, which a test compares with the declarations).
+fn write_model_descriptions(dir: &Path) -> Result<(), String> {
+    for (name, md) in model_descriptions()? {
+        let path = dir.join(format!("{name}.xml"));
+        std::fs::write(&path, to_xml(&md)?).map_err(|e| format!("{}: {e}", path.display()))?;
+        say!("model description: {}", path.display());
+    }
+    Ok(())
+}
+
+/// The declared variables as JSON, in the model description's order: what `cargo fmu
+/// variables` prints for scripts and the tests (name look-ups, units, ranges, items).
+fn variables_json() -> String {
+    use servo_cylinder::fmi2::description::enum_description;
+    use servo_cylinder::fmi2::Causality as C;
+    let lim = |x: f64| {
+        if x.is_finite() {
+            serde_json::json!(x)
+        } else {
+            serde_json::Value::Null
+        }
+    };
+    let mut rows: Vec<serde_json::Value> = ExportedModel::VARIABLES
+        .iter()
+        .map(|v| {
+            let state = ExportedModel::STATES.iter().find(|s| s.vr == v.vr);
+            serde_json::json!({
+                "name": v.name,
+                "vr": v.vr,
+                "type": "Real",
+                "causality": match v.causality {
+                    C::Input => "input",
+                    C::Output => "output",
+                    C::Parameter => "parameter",
+                    C::Local => "local",
+                },
+                "variability": format!("{:?}", v.variability).to_lowercase(),
+                "unit": v.unit,
+                "start": matches!(v.causality, C::Input | C::Parameter).then_some(v.start),
+                "min": lim(v.min),
+                "min_exclusive": v.min_exclusive,
+                "max": lim(v.max),
+                "nominal": state.map(|s| s.nominal),
+                "description": v.description,
+            })
+        })
+        .collect();
+    rows.extend(ExportedModel::ENUM_VARIABLES.iter().map(|e| {
+        serde_json::json!({
+            "name": e.name,
+            "vr": e.vr,
+            "type": "Integer",
+            "causality": "parameter",
+            "variability": "fixed",
+            "enumeration": e.type_name,
+            "items": e.items,
+            "start": e.start,
+            "min": 1,
+            "max": e.items.len(),
+            "description": enum_description(e),
+        })
+    }));
+    serde_json::to_string_pretty(&rows).unwrap_or_default()
 }
 
 /// What `run` was asked for.
@@ -234,19 +324,21 @@ fn file_stem(name: &str) -> String {
 }
 
 fn plot_spec(s: &Scenario) -> plot::Spec {
-    let enum_value = |vr_: usize| {
+    let enum_value = |name: &str| {
+        let vr_ = enum_vr(name).expect("a declared enumeration");
         s.integers
             .iter()
-            .find(|(v, _)| *v as usize == vr_)
+            .find(|(v, _)| *v == vr_)
             .map(|x| x.1)
-            .unwrap_or(ExportedModel::ENUM_VARIABLES[vr_].start)
+            .unwrap_or(ExportedModel::ENUM_VARIABLES[vr_ as usize].start)
     };
+    let x_max_vr = real_vr("valve.x_max").expect("a declared parameter");
     let x_max = s
         .reals
         .iter()
-        .find(|(v, _)| *v as usize == vr::VALVE_X_MAX)
+        .find(|(v, _)| *v == x_max_vr)
         .map(|x| x.1)
-        .unwrap_or(ExportedModel::VARIABLES[vr::VALVE_X_MAX].start);
+        .unwrap_or(ExportedModel::VARIABLES[x_max_vr as usize].start);
     let mut title = format!("{} — {}", variables::MODEL_IDENTIFIER, s.name);
     if !s.description.is_empty() {
         title.push_str(": ");
@@ -257,8 +349,8 @@ fn plot_spec(s: &Scenario) -> plot::Spec {
     }
     plot::Spec {
         title,
-        show_y_d: enum_value(vr_enum::CONTROL_MODE) == controlmode::PID_FEEDFORWARD,
-        show_pump: enum_value(vr_enum::SUPPLY_MODEL) != supplymodel::IDEAL_SOURCE,
+        show_y_d: enum_value("control.mode") == Control::PidFeedforward.index(),
+        show_pump: enum_value("supply.model") != Supply::IdealSource.index(),
         x_max,
     }
 }
@@ -376,8 +468,22 @@ fn main() {
             Some(n) => show(n),
             None => Err("show: which scenario?".into()),
         },
+        "variables" => {
+            put(&variables_json());
+            Ok(())
+        }
+        "model-description" => {
+            let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("modelDescription");
+            write_model_descriptions(&dir)
+        }
         "doc" => {
-            let html = doc::index_html(MODEL_DESCRIPTION_XML);
+            let html = match variables::model_description(None) {
+                Ok(md) => doc::index_html(&md),
+                Err(e) => {
+                    eprintln!("servo-fmu: {e}");
+                    std::process::exit(1);
+                }
+            };
             match (args.get(1).map(String::as_str), args.get(2)) {
                 (Some("--out"), Some(f)) => std::fs::write(f, html)
                     .map_err(|e| format!("{f}: {e}"))
