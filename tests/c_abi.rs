@@ -216,7 +216,7 @@ impl Fmu {
 }
 
 fn vr(name: &str) -> u32 {
-    M::VARIABLES.iter().find(|v| v.name == name).unwrap().vr
+    M::variables().iter().find(|v| v.name == name).unwrap().vr
 }
 
 fn outputs() -> Vec<u32> {
@@ -1206,7 +1206,7 @@ fn a_do_step_of_up_to_1e12_s_is_ok_at_rest_and_a_discard_at_the_work_bound_other
     let _quiet = quiet();
     use servo_cylinder::fmi2::instance::DO_STEP_WORK_BOUND;
     let fmu = Fmu::load();
-    let pilot = M::VARIANTS
+    let pilot = M::variants()
         .iter()
         .find(|v| v.model_name == "ServoCylinder_PilotOperated")
         .expect("the pilot-operated variant")

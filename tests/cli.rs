@@ -83,7 +83,7 @@ impl Csv {
 }
 
 fn outputs() -> Vec<(&'static str, &'static str)> {
-    ExportedModel::VARIABLES
+    ExportedModel::variables()
         .iter()
         .filter(|v| v.causality == Causality::Output)
         .map(|v| (v.name, v.unit))
@@ -93,7 +93,7 @@ fn outputs() -> Vec<(&'static str, &'static str)> {
 fn expected_header(inputs: &[&str]) -> String {
     let mut h = String::from("time");
     for n in inputs {
-        let v = ExportedModel::VARIABLES
+        let v = ExportedModel::variables()
             .iter()
             .find(|v| v.name == *n)
             .unwrap();
@@ -478,7 +478,7 @@ fn doc_writes_the_documentation_page() {
         .unwrap();
     assert!(out.status.success());
     let html = std::fs::read_to_string(&f).unwrap();
-    for v in ExportedModel::VARIABLES.iter() {
+    for v in ExportedModel::variables().iter() {
         assert!(
             html.contains(&format!("<tr id=\"var-{}\">", v.name)),
             "{}",

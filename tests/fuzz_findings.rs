@@ -111,11 +111,11 @@ fn pilot_operated_with(t0: f64, drive: i32, f_pwm: f64) -> (Instance<M>, Status)
     let mut inst = common::instantiate(Interface::CoSimulation);
     assert_eq!(inst.setup_experiment(Some(1e-5), t0, None), Status::Ok);
     assert_eq!(inst.enter_initialization_mode(), Status::Ok);
-    let model = M::ENUM_VARIABLES
+    let model = M::enum_variables()
         .iter()
         .find(|e| e.name == "valve.model")
         .expect("valve.model");
-    let drive_vr = M::ENUM_VARIABLES
+    let drive_vr = M::enum_variables()
         .iter()
         .find(|e| e.name == "valve.pilot.drive")
         .expect("valve.pilot.drive")
@@ -210,7 +210,7 @@ fn every_fmus_default_experiment_stays_well_within_the_do_step_work_bound() {
     use servo_cylinder::fmi2::instance::DO_STEP_WORK_BOUND;
     let mut fmus = vec![("ServoCylinder", **M::INSTANTIATION_TOKEN, 2.0)];
     fmus.extend(
-        M::VARIANTS
+        M::variants()
             .iter()
             .map(|v| (v.model_name, v.token, v.stop_time)),
     );

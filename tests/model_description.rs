@@ -15,7 +15,7 @@ use servo_cylinder::ExportedModel as M;
 
 fn all_fmus() -> Vec<(&'static str, Option<&'static VariantDecl>)> {
     std::iter::once((variables::MODEL_NAME, None))
-        .chain(M::VARIANTS.iter().map(|v| (v.model_name, Some(&v.decl))))
+        .chain(M::variants().iter().map(|v| (v.model_name, Some(&v.decl))))
         .collect()
 }
 
@@ -74,7 +74,7 @@ fn packaged_model_descriptions_read_back_as_declared() {
         let token = match variant {
             None => **M::INSTANTIATION_TOKEN,
             Some(d) => {
-                M::VARIANTS
+                M::variants()
                     .iter()
                     .find(|v| v.model_name == d.model_name)
                     .unwrap()
@@ -84,11 +84,11 @@ fn packaged_model_descriptions_read_back_as_declared() {
         assert_eq!(md.guid, token.as_str(), "{name}");
         assert_eq!(md.model_name, name);
         let types = md.type_definitions.as_ref().unwrap();
-        let reals: Vec<_> = M::VARIABLES
+        let reals: Vec<_> = M::variables()
             .iter()
             .filter(|v| listed(variant, v.name) || v.causality == Causality::Local)
             .collect();
-        let enums: Vec<_> = M::ENUM_VARIABLES
+        let enums: Vec<_> = M::enum_variables()
             .iter()
             .filter(|e| listed(variant, e.name))
             .collect();
@@ -156,7 +156,7 @@ fn packaged_model_descriptions_read_back_as_declared() {
 #[test]
 fn every_declared_parameter_reaches_its_field() {
     let mut p = Params::default();
-    for v in M::VARIABLES.iter() {
+    for v in M::variables().iter() {
         let probe = 1.0 + v.vr as f64 * 1e-3;
         let held = p.set_real(v.vr, probe);
         assert_eq!(held, v.causality == Causality::Parameter, "{}", v.name);
@@ -164,7 +164,7 @@ fn every_declared_parameter_reaches_its_field() {
             assert_eq!(p.get_real(v.vr), Some(probe), "{}", v.name);
         }
     }
-    for e in M::ENUM_VARIABLES.iter() {
+    for e in M::enum_variables().iter() {
         for item in 1..=e.items.len() as i32 {
             assert!(p.set_integer(e.vr, item), "{} = {item}", e.name);
             assert_eq!(p.get_integer(e.vr), Some(item), "{}", e.name);
@@ -176,10 +176,10 @@ fn every_declared_parameter_reaches_its_field() {
 /// The declared start values are the parameters' values when nothing is set.
 #[test]
 fn the_start_values_are_the_default_parameters() {
-    let reals: Vec<f64> = M::VARIABLES.iter().map(|v| v.start).collect();
-    let enums: Vec<i32> = M::ENUM_VARIABLES.iter().map(|e| e.start).collect();
+    let reals: Vec<f64> = M::variables().iter().map(|v| v.start).collect();
+    let enums: Vec<i32> = M::enum_variables().iter().map(|e| e.start).collect();
     let p = Params::from_values(&reals, &enums).unwrap();
-    for v in M::VARIABLES
+    for v in M::variables()
         .iter()
         .filter(|v| v.causality == Causality::Parameter)
     {

@@ -29,7 +29,7 @@ fn unknowns() -> Vec<u32> {
         .iter()
         .map(|s| s.der_vr)
         .chain(
-            M::VARIABLES
+            M::variables()
                 .iter()
                 .filter(|v| v.causality == Causality::Output)
                 .map(|v| v.vr),

@@ -15,7 +15,7 @@ fn readme_variable_table_is_current() {
         .expect("end marker");
     assert_eq!(
         table,
-        variables_markdown(M::VARIABLES, M::ENUM_VARIABLES),
+        variables_markdown(M::variables(), M::enum_variables()),
         "regenerate with: cargo run --release --bin servo-fmu -- --variables-md"
     );
 }

@@ -276,12 +276,12 @@ fn a_variant_guid_presets_its_valve_model() {
     use servo_cylinder::fmi2::instance::Instance;
     use servo_cylinder::fmi2::{Interface, Model};
     use servo_cylinder::ExportedModel as M;
-    let valve_model = M::ENUM_VARIABLES
+    let valve_model = M::enum_variables()
         .iter()
         .find(|e| e.name == "valve.model")
         .expect("valve.model")
         .vr;
-    let names: Vec<_> = M::VARIANTS.iter().map(|v| v.model_name).collect();
+    let names: Vec<_> = M::variants().iter().map(|v| v.model_name).collect();
     assert_eq!(
         names,
         [
@@ -293,7 +293,7 @@ fn a_variant_guid_presets_its_valve_model() {
         ]
     );
     for (v, item) in
-        M::VARIANTS
+        M::variants()
             .iter()
             .zip([IDEAL_SERVO, PROPORTIONAL, SOLENOID, EHSV, PILOT_OPERATED])
     {

@@ -48,15 +48,18 @@ use libfuzzer_sys::fuzz_target;
 use servo_cylinder::fmi2::ffi::{self, CallbackFunctions, Component, FmuState};
 use servo_cylinder::fmi2::instance::Instance;
 use servo_cylinder::fmi2::state_blob::fnv1a;
-use servo_cylinder::fmi2::{Causality, EnumVariable, Model, StateVariable, Tables, Variable};
+use servo_cylinder::fmi2::{Causality, EnumVariable, Model, StateVariable, Variable};
+use servo_cylinder::model::variables;
 use servo_cylinder::ExportedModel;
 
 static INSTANTIATION_TOKEN: &std::sync::LazyLock<servo_cylinder::fmi2::Guid> =
     <ExportedModel as Model>::INSTANTIATION_TOKEN;
 /// Real variables, by value reference.
-static VARIABLES: &Tables<Variable> = <ExportedModel as Model>::VARIABLES;
+static VARIABLES: &servo_cylinder::fmi2::Table<Variable, { variables::N_REALS }> =
+    &variables::VARIABLES;
 /// Enumeration parameters (FMI Integer), by value reference.
-static ENUMS: &Tables<EnumVariable> = <ExportedModel as Model>::ENUM_VARIABLES;
+static ENUMS: &servo_cylinder::fmi2::Table<EnumVariable, { variables::N_ENUMS }> =
+    &variables::ENUM_VARIABLES;
 /// Continuous states (model exchange), in state-vector order.
 const STATES: &[StateVariable] = <ExportedModel as Model>::STATES;
 const N_INDICATORS: usize = <ExportedModel as Model>::EVENT_INDICATORS.len();

@@ -127,6 +127,9 @@ pub struct Snapshot<M> {
 pub struct Instance<M: Model> {
     /// The interface this instance was instantiated for.
     pub interface: Interface,
+    /// The model's Real variables, fetched once (the value-reference checks of every get and
+    /// set read them).
+    vars: &'static [super::Variable],
     log_sink: Option<LogSink>,
     /// Per category of [`LOG_CATEGORIES`]: its messages reach the master (see
     /// [`Self::set_debug_logging`]).
@@ -158,7 +161,7 @@ pub struct Instance<M: Model> {
 }
 
 fn start_values<M: Model>() -> Vec<f64> {
-    M::VARIABLES.iter().map(|v| v.start).collect()
+    M::variables().iter().map(|v| v.start).collect()
 }
 
 /// The value reference of the first non-finite value (the values are indexed by value
@@ -185,7 +188,7 @@ fn first_non_finite(reals: &[f64]) -> Option<usize> {
 fn computed_span<M: Model>() -> std::ops::Range<usize> {
     let computed =
         |v: &super::Variable| matches!(v.causality, Causality::Output | Causality::Local);
-    let vars = M::VARIABLES.iter();
+    let vars = M::variables().iter();
     match (
         vars.clone().position(computed),
         vars.clone().rposition(computed),
@@ -196,7 +199,7 @@ fn computed_span<M: Model>() -> std::ops::Range<usize> {
 }
 
 fn enum_start_values<M: Model>() -> Vec<i32> {
-    M::ENUM_VARIABLES.iter().map(|v| v.start).collect()
+    M::enum_variables().iter().map(|v| v.start).collect()
 }
 
 /// The category of [`LOG_CATEGORIES`] that stands for all of them in fmi2SetDebugLogging.
@@ -261,7 +264,7 @@ impl<M: Model> Instance<M> {
     ) -> Result<Self, (Option<LogSink>, String)> {
         let presets: &[(u32, i32)] = if token == M::INSTANTIATION_TOKEN.as_str() {
             &[]
-        } else if let Some(v) = M::VARIANTS.iter().find(|v| v.token.as_str() == token) {
+        } else if let Some(v) = M::variants().iter().find(|v| v.token.as_str() == token) {
             &v.enums
         } else {
             return Err((
@@ -278,6 +281,7 @@ impl<M: Model> Instance<M> {
         }
         let inst = Instance {
             interface,
+            vars: M::variables(),
             log_sink,
             // Errors, warnings and discards are not debug output: on from the start.
             categories: LOG_CATEGORIES
@@ -286,9 +290,9 @@ impl<M: Model> Instance<M> {
                 .collect(),
             phase: Phase::Instantiated,
             reals: start_values::<M>(),
-            input_rates: vec![f64::NAN; M::VARIABLES.len()],
-            output_rates: vec![0.0; M::VARIABLES.len()],
-            scratch: vec![0.0; M::VARIABLES.len()],
+            input_rates: vec![f64::NAN; M::variables().len()],
+            output_rates: vec![0.0; M::variables().len()],
+            scratch: vec![0.0; M::variables().len()],
             computed: computed_span::<M>(),
             enums,
             model: None,
@@ -502,7 +506,7 @@ impl<M: Model> Instance<M> {
         }
         // Never a non-finite value with fmi2OK (after a step failed on one, for instance).
         if let Some((&vr, v)) = vrs.iter().zip(values.iter()).find(|(_, v)| !v.is_finite()) {
-            let name = M::VARIABLES[vr as usize].name;
+            let name = self.vars[vr as usize].name;
             return self.error(&format!(
                 "fmi2GetReal: {name} = {v} is not finite (the last step failed)"
             ));
@@ -512,7 +516,7 @@ impl<M: Model> Instance<M> {
 
     /// Outputs and the local states and derivatives: computed by the model.
     fn is_calculated(&self, vr: u32) -> bool {
-        M::VARIABLES
+        self.vars
             .get(vr as usize)
             .is_some_and(|v| matches!(v.causality, Causality::Output | Causality::Local))
     }
@@ -524,7 +528,7 @@ impl<M: Model> Instance<M> {
         }
         let initializing = matches!(self.phase, Phase::Instantiated | Phase::InitializationMode);
         for (&vr, &value) in vrs.iter().zip(values) {
-            let Some(var) = M::VARIABLES.get(vr as usize) else {
+            let Some(var) = self.vars.get(vr as usize) else {
                 return self.unknown_vr("fmi2SetReal", "Real", vr);
             };
             let settable = match var.causality {
@@ -589,7 +593,7 @@ impl<M: Model> Instance<M> {
             _ => self.build_model().map(|m| m.outputs(&mut fresh)),
         };
         let result = computed.and_then(|()| match first_non_finite(&fresh) {
-            Some(vr) => Err(format!("{} = {}", M::VARIABLES[vr].name, fresh[vr])),
+            Some(vr) => Err(format!("{} = {}", self.vars[vr].name, fresh[vr])),
             None => Ok(()),
         });
         if result.is_ok() {
@@ -620,7 +624,7 @@ impl<M: Model> Instance<M> {
         }
         let initializing = matches!(self.phase, Phase::Instantiated | Phase::InitializationMode);
         for (&vr, &value) in vrs.iter().zip(values) {
-            let Some(var) = M::ENUM_VARIABLES.get(vr as usize) else {
+            let Some(var) = M::enum_variables().get(vr as usize) else {
                 return self.unknown_vr("fmi2SetInteger", "Integer", vr);
             };
             if !initializing {
@@ -659,7 +663,7 @@ impl<M: Model> Instance<M> {
             return s;
         }
         for ((&vr, &order), &value) in vrs.iter().zip(orders).zip(values) {
-            let Some(var) = M::VARIABLES.get(vr as usize) else {
+            let Some(var) = self.vars.get(vr as usize) else {
                 return self.unknown_vr(f, "Real", vr);
             };
             if var.causality != Causality::Input {
@@ -696,7 +700,7 @@ impl<M: Model> Instance<M> {
             return s;
         }
         for (&vr, &order) in vrs.iter().zip(orders) {
-            let Some(var) = M::VARIABLES.get(vr as usize) else {
+            let Some(var) = self.vars.get(vr as usize) else {
                 return self.unknown_vr(f, "Real", vr);
             };
             if var.causality != Causality::Output || order != 1 {
@@ -777,7 +781,7 @@ impl<M: Model> Instance<M> {
         // Never a NaN with fmi2OK, whatever the model did.
         let span = self.computed.clone();
         if let Some(vr) = first_non_finite(&self.reals[span.clone()]).map(|k| span.start + k) {
-            let (name, value) = (M::VARIABLES[vr].name, self.reals[vr]);
+            let (name, value) = (self.vars[vr].name, self.reals[vr]);
             result = Err(StepFailure::terminal(format!(
                 "output {name} became {value}"
             )));
@@ -859,12 +863,12 @@ impl<M: Model> Instance<M> {
         let time = r.finite("time")?;
         let terminated = r.u8()? != 0;
         let outputs_stale = r.u8()? != 0;
-        let reals = r.f64s(M::VARIABLES.len())?;
-        let input_rates = r.f64s(M::VARIABLES.len())?;
+        let reals = r.f64s(M::variables().len())?;
+        let input_rates = r.f64s(M::variables().len())?;
         if input_rates.iter().any(|v| v.is_infinite()) {
             return Err("state blob holds a non-finite input derivative".into());
         }
-        for (var, &value) in M::VARIABLES.iter().zip(&reals) {
+        for (var, &value) in M::variables().iter().zip(&reals) {
             if matches!(var.causality, Causality::Output | Causality::Local) {
                 if !value.is_finite() {
                     return Err(format!(
@@ -882,14 +886,14 @@ impl<M: Model> Instance<M> {
             return Err("state blob holds an invalid stop time or tolerance".into());
         }
         let n_enums = r.u32()? as usize;
-        if n_enums != M::ENUM_VARIABLES.len() {
+        if n_enums != M::enum_variables().len() {
             return Err(format!(
                 "state blob holds {n_enums} enumerations where {} are expected",
-                M::ENUM_VARIABLES.len()
+                M::enum_variables().len()
             ));
         }
         let mut enums = Vec::with_capacity(n_enums);
-        for var in M::ENUM_VARIABLES.iter() {
+        for var in M::enum_variables().iter() {
             let e = r.u32()? as i32;
             var.check(e).map_err(|e| format!("state blob: {e}"))?;
             enums.push(e);
@@ -969,7 +973,7 @@ impl<M: Model> Instance<M> {
 mod tests {
     use super::*;
 
-    use crate::fmi2::{EnumVariable, EventSink, Guid, Table, Tables, Variable};
+    use crate::fmi2::{EnumVariable, EventSink, Guid, Table, Variable};
     use std::sync::LazyLock;
 
     #[test]
@@ -1012,9 +1016,15 @@ mod tests {
     impl Model for Faulty {
         const MODEL_IDENTIFIER: &'static str = "Faulty";
         const INSTANTIATION_TOKEN: &'static LazyLock<Guid> = &FAULTY_TOKEN;
-        const VARIABLES: &'static Tables<Variable> = &FAULTY_TABLE;
-        const ENUM_VARIABLES: &'static Tables<EnumVariable> = &NO_ENUMS;
-        const VARIANTS: &'static Tables<crate::fmi2::Variant> = &NO_VARIANTS;
+        fn variables() -> &'static [Variable] {
+            &FAULTY_TABLE
+        }
+        fn enum_variables() -> &'static [EnumVariable] {
+            &NO_ENUMS
+        }
+        fn variants() -> &'static [crate::fmi2::Variant] {
+            &NO_VARIANTS
+        }
         const DEFAULT_TOLERANCE: f64 = 1e-6;
         // No states: model exchange serves it as a pure function of time.
         const STATES: &'static [crate::fmi2::StateVariable] = &[];

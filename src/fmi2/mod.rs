@@ -27,9 +27,6 @@ impl<T, const N: usize> std::ops::Deref for Table<T, N> {
     }
 }
 
-/// A table as the FMI layer sees it: a slice, built on first use.
-pub type Tables<T> = dyn std::ops::Deref<Target = [T]> + Sync;
-
 /// An FMI 2.0 GUID, `{xxxxxxxx-xxxx-xxxx-xxxx-xxxxxxxxxxxx}`, held without the heap.
 #[derive(Clone, Copy, PartialEq, Eq)]
 pub struct Guid([u8; 38]);
@@ -321,16 +318,16 @@ pub trait Model: Sized + Send + 'static {
     /// The GUID, a hash of everything the model description declares.
     const INSTANTIATION_TOKEN: &'static std::sync::LazyLock<Guid>;
     /// Real variables, indexed by value reference.
-    const VARIABLES: &'static Tables<Variable>;
+    fn variables() -> &'static [Variable];
     /// Enumeration parameters, indexed by (Integer) value reference.
-    const ENUM_VARIABLES: &'static Tables<EnumVariable>;
+    fn enum_variables() -> &'static [EnumVariable];
     const DEFAULT_TOLERANCE: f64;
     /// Continuous states of model exchange, in state-vector order.
     const STATES: &'static [StateVariable];
     /// Event indicators of model exchange: (name, description).
     const EVENT_INDICATORS: &'static [(&'static str, &'static str)];
     /// Variant FMUs of this binary; fmi2Instantiate accepts their tokens too.
-    const VARIANTS: &'static Tables<Variant>;
+    fn variants() -> &'static [Variant];
 
     /// Builds the model from the variables' values (each already within its own limits):
     /// checks the constraints between variables and sets up the initial state at `start_time`.

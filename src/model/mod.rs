@@ -17,7 +17,7 @@ use crate::components::valves::{Ports, ValveDynamics, ValveModel};
 use crate::fmi2::instance::DO_STEP_WORK_BOUND;
 use crate::fmi2::state_blob::{Reader, Writer};
 use crate::fmi2::{
-    EnumVariable, EventSink, Guid, Model, StateVariable, StepFailure, Tables, Variable, Variant,
+    EnumVariable, EventSink, Guid, Model, StateVariable, StepFailure, Variable, Variant,
 };
 use crate::solver::{HybridSystem, Rosenbrock, Stats};
 use fmu_derive::Variables;
@@ -205,14 +205,13 @@ pub struct InputTrack {
 impl InputTrack {
     /// `d` holds the rates by value reference, NaN where the master gave none.
     fn from_values(t0: f64, r: &[f64], d: &[f64]) -> Self {
-        let pick = |a: &[f64]| {
-            Inputs::gather(a).zip(&Inputs::default(), |v, _| if v.is_nan() { 0.0 } else { v })
-        };
+        let (value, rate) = (Inputs::gather(r), Inputs::gather(d));
+        let given = |i: Inputs| i.zip(&i, |v, _| if v.is_nan() { 0.0 } else { v });
         InputTrack {
             t0,
-            value: pick(r),
-            rate: pick(d),
-            y_follows_v: Inputs::gather(d).y_in.is_nan(),
+            value: given(value),
+            rate: given(rate),
+            y_follows_v: rate.y_in.is_nan(),
         }
     }
 
@@ -1202,12 +1201,18 @@ impl ServoCylinder {
 impl Model for ServoCylinder {
     const MODEL_IDENTIFIER: &'static str = variables::MODEL_IDENTIFIER;
     const INSTANTIATION_TOKEN: &'static LazyLock<Guid> = &variables::INSTANTIATION_TOKEN;
-    const VARIABLES: &'static Tables<Variable> = &variables::VARIABLES;
-    const ENUM_VARIABLES: &'static Tables<EnumVariable> = &variables::ENUM_VARIABLES;
+    fn variables() -> &'static [Variable] {
+        &variables::VARIABLES
+    }
+    fn enum_variables() -> &'static [EnumVariable] {
+        &variables::ENUM_VARIABLES
+    }
     const DEFAULT_TOLERANCE: f64 = variables::DEFAULT_TOLERANCE;
     const STATES: &'static [StateVariable] = variables::STATES;
     const EVENT_INDICATORS: &'static [(&'static str, &'static str)] = variables::EVENT_INDICATORS;
-    const VARIANTS: &'static Tables<Variant> = &variables::VARIANTS;
+    fn variants() -> &'static [Variant] {
+        &variables::VARIANTS
+    }
 
     fn initialize(
         reals: &[f64],

@@ -8,7 +8,7 @@ use servo_cylinder::fmi2::{Interface, Model, Status};
 use servo_cylinder::ExportedModel as M;
 
 pub fn vr(name: &str) -> u32 {
-    M::VARIABLES
+    M::variables()
         .iter()
         .find(|v| v.name == name)
         .unwrap_or_else(|| panic!("no variable {name}"))
@@ -45,7 +45,7 @@ impl Sim {
         assert_eq!(inst.setup_experiment(Some(tol), 0.0, None), Status::Ok);
         assert_eq!(inst.enter_initialization_mode(), Status::Ok);
         for (n, v) in enums {
-            let e = M::ENUM_VARIABLES
+            let e = M::enum_variables()
                 .iter()
                 .find(|e| e.name == *n)
                 .expect("enumeration");

@@ -230,7 +230,7 @@ impl Cfg {
     }
     /// All Real values at t = 0 by value reference: start values, overrides, first input.
     fn start_reals(&self) -> Vec<f64> {
-        let mut r: Vec<f64> = M::VARIABLES.iter().map(|v| v.start).collect();
+        let mut r: Vec<f64> = M::variables().iter().map(|v| v.start).collect();
         for &(vr, v) in &self.reals {
             r[vr as usize] = v;
         }
@@ -242,7 +242,7 @@ impl Cfg {
 }
 
 fn real_vr(name: &str) -> u32 {
-    M::VARIABLES
+    M::variables()
         .iter()
         .find(|v| v.name == name)
         .unwrap_or_else(|| die(&format!("no Real variable {name}")))
@@ -250,7 +250,7 @@ fn real_vr(name: &str) -> u32 {
 }
 
 fn enum_vr(name: &str) -> u32 {
-    M::ENUM_VARIABLES
+    M::enum_variables()
         .iter()
         .find(|v| v.name == name)
         .unwrap_or_else(|| die(&format!("no Integer variable {name}")))
@@ -271,7 +271,10 @@ fn instantiate(api: &Api, cfg: &Cfg, name: &str) -> Comp {
         component_environment: std::ptr::null_mut(),
     };
     let name = CString::new(name).unwrap();
-    let guid = CString::new(variables::INSTANTIATION_TOKEN.as_str()).unwrap();
+    // Another build's .so (a baseline kept by the bench) checks its own GUID: SERVO_BENCH_GUID.
+    let token = std::env::var("SERVO_BENCH_GUID")
+        .unwrap_or_else(|_| variables::INSTANTIATION_TOKEN.to_string());
+    let guid = CString::new(token).unwrap();
     // SAFETY: FMI 2.0 calls with valid pointers; the callback struct is copied by the FMU.
     unsafe {
         let c = (api.instantiate)(name.as_ptr(), 1, guid.as_ptr(), std::ptr::null(), &cb, 0, 0);

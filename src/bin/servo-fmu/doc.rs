@@ -98,11 +98,11 @@ fn declares(md: &Fmi2ModelDescription, name: &str) -> bool {
 
 /// The whole page for the FMU of model description `md` (the full one or a variant's).
 pub fn index_html(md: &Fmi2ModelDescription) -> String {
-    let vars: Vec<_> = ExportedModel::VARIABLES
+    let vars: Vec<_> = ExportedModel::variables()
         .iter()
         .filter(|v| declares(md, v.name))
         .collect();
-    let enums = ExportedModel::ENUM_VARIABLES
+    let enums = ExportedModel::enum_variables()
         .iter()
         .filter(|e| declares(md, e.name));
     let model_name = md.model_name.clone();
@@ -318,7 +318,7 @@ mod tests {
     fn every_variable_has_a_row_with_unit_and_limits() {
         let md = servo_cylinder::model::variables::model_description(None).unwrap();
         let html = index_html(&md);
-        for v in ExportedModel::VARIABLES.iter() {
+        for v in ExportedModel::variables().iter() {
             let id = format!("<tr id=\"{}\">", row_id(v.name));
             let at = html
                 .find(&id)
@@ -337,7 +337,7 @@ mod tests {
         }
         assert_eq!(
             html.matches("<tr id=\"var-").count(),
-            ExportedModel::VARIABLES.len() + ExportedModel::ENUM_VARIABLES.len()
+            ExportedModel::variables().len() + ExportedModel::enum_variables().len()
         );
         assert_eq!(display_unit("Pa"), Some(("bar".into(), "1e-5".into())));
         assert!(html.contains("<h3>Supply (seed 000 §2.6)</h3>"));
@@ -348,13 +348,13 @@ mod tests {
     /// members' parameters and the preset enumeration are not among them.
     #[test]
     fn a_variant_documents_its_own_variables() {
-        for v in ExportedModel::VARIANTS.iter() {
+        for v in ExportedModel::variants().iter() {
             let md = servo_cylinder::model::variables::model_description(Some(&v.decl)).unwrap();
             let html = index_html(&md);
             assert!(html.contains(&format!("<h1>{}</h1>", v.model_name)));
             let declared = md.model_variables.variables.len();
             assert!(
-                declared < ExportedModel::VARIABLES.len(),
+                declared < ExportedModel::variables().len(),
                 "{}",
                 v.model_name
             );
@@ -364,10 +364,10 @@ mod tests {
                 "{}",
                 v.model_name
             );
-            for name in ExportedModel::VARIABLES
+            for name in ExportedModel::variables()
                 .iter()
                 .map(|x| x.name)
-                .chain(ExportedModel::ENUM_VARIABLES.iter().map(|e| e.name))
+                .chain(ExportedModel::enum_variables().iter().map(|e| e.name))
             {
                 let row = html.contains(&format!("<tr id=\"{}\">", row_id(name)));
                 assert_eq!(row, declares(&md, name), "{}: {name}", v.model_name);

@@ -137,7 +137,7 @@ fn package(release_dir: &Path, fmu_dir: &Path) -> Result<Vec<PathBuf>, String> {
 /// The model descriptions of the full FMU and of each variant, built from the declarations.
 fn model_descriptions() -> Result<Vec<(&'static str, Fmi2ModelDescription)>, String> {
     let full = std::iter::once((variables::MODEL_NAME, variables::model_description(None)));
-    let variants = ExportedModel::VARIANTS
+    let variants = ExportedModel::variants()
         .iter()
         .map(|v| (v.model_name, variables::model_description(Some(&v.decl))));
     full.chain(variants)
@@ -168,7 +168,7 @@ fn variables_json() -> String {
             serde_json::Value::Null
         }
     };
-    let mut rows: Vec<serde_json::Value> = ExportedModel::VARIABLES
+    let mut rows: Vec<serde_json::Value> = ExportedModel::variables()
         .iter()
         .map(|v| {
             let state = ExportedModel::STATES.iter().find(|s| s.vr == v.vr);
@@ -193,7 +193,7 @@ fn variables_json() -> String {
             })
         })
         .collect();
-    rows.extend(ExportedModel::ENUM_VARIABLES.iter().map(|e| {
+    rows.extend(ExportedModel::enum_variables().iter().map(|e| {
         serde_json::json!({
             "name": e.name,
             "vr": e.vr,
@@ -330,7 +330,7 @@ fn plot_spec(s: &Scenario) -> plot::Spec {
             .iter()
             .find(|(v, _)| *v == vr_)
             .map(|x| x.1)
-            .unwrap_or(ExportedModel::ENUM_VARIABLES[vr_ as usize].start)
+            .unwrap_or(ExportedModel::enum_variables()[vr_ as usize].start)
     };
     let x_max_vr = real_vr("valve.x_max").expect("a declared parameter");
     let x_max = s
@@ -338,7 +338,7 @@ fn plot_spec(s: &Scenario) -> plot::Spec {
         .iter()
         .find(|(v, _)| *v == x_max_vr)
         .map(|x| x.1)
-        .unwrap_or(ExportedModel::VARIABLES[x_max_vr as usize].start);
+        .unwrap_or(ExportedModel::variables()[x_max_vr as usize].start);
     let mut title = format!("{} — {}", variables::MODEL_IDENTIFIER, s.name);
     if !s.description.is_empty() {
         title.push_str(": ");
@@ -386,7 +386,7 @@ fn run_and_write(s: &Scenario, dir: &Path, plot: bool, progress: bool) -> Result
     );
     if let Some(last) = r.rows.last() {
         let first_out = r.columns.len()
-            - ExportedModel::VARIABLES
+            - ExportedModel::variables()
                 .iter()
                 .filter(|v| v.causality == Causality::Output)
                 .count();
@@ -441,8 +441,8 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.iter().any(|a| a == "--variables-md") {
         put(&servo_cylinder::fmi2::variables_markdown(
-            ExportedModel::VARIABLES,
-            ExportedModel::ENUM_VARIABLES,
+            ExportedModel::variables(),
+            ExportedModel::enum_variables(),
         ));
         return;
     }

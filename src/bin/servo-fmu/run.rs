@@ -243,7 +243,7 @@ pub fn run(s: &Scenario, progress: bool) -> Result<Results, String> {
     )
     .map_err(|e| format!("the FMU refused the scenario at initialization: {e}"))?;
 
-    let vars = &ExportedModel::VARIABLES;
+    let vars = &ExportedModel::variables();
     let outs: Vec<_> = vars
         .iter()
         .filter(|v| v.causality == Causality::Output)

@@ -450,7 +450,7 @@ pub fn from_tree(
     let mut params = table("parameters")?;
     let mut inputs = table("inputs")?;
     for (n, v) in overrides {
-        let is_input = ExportedModel::VARIABLES
+        let is_input = ExportedModel::variables()
             .iter()
             .any(|x| x.name == n && x.causality == Causality::Input);
         if is_input {
@@ -470,31 +470,31 @@ pub fn from_tree(
         integers: vec![],
         inputs: vec![],
     };
-    let all_names: Vec<&str> = ExportedModel::VARIABLES
+    let all_names: Vec<&str> = ExportedModel::variables()
         .iter()
         .map(|v| v.name)
-        .chain(ExportedModel::ENUM_VARIABLES.iter().map(|v| v.name))
+        .chain(ExportedModel::enum_variables().iter().map(|v| v.name))
         .collect();
-    let param_names: Vec<&str> = ExportedModel::VARIABLES
+    let param_names: Vec<&str> = ExportedModel::variables()
         .iter()
         .filter(|v| v.causality == Causality::Parameter)
         .map(|v| v.name)
-        .chain(ExportedModel::ENUM_VARIABLES.iter().map(|v| v.name))
+        .chain(ExportedModel::enum_variables().iter().map(|v| v.name))
         .collect();
-    let input_names: Vec<&str> = ExportedModel::VARIABLES
+    let input_names: Vec<&str> = ExportedModel::variables()
         .iter()
         .filter(|v| v.causality == Causality::Input)
         .map(|v| v.name)
         .collect();
     for (n, v) in &params {
         let key = format!("parameters.{n}");
-        if let Some(e) = ExportedModel::ENUM_VARIABLES.iter().find(|e| e.name == n) {
+        if let Some(e) = ExportedModel::enum_variables().iter().find(|e| e.name == n) {
             scenario
                 .integers
                 .push((e.vr, enum_value(e, v).map_err(|m| err(&key, m))?));
             continue;
         }
-        match ExportedModel::VARIABLES.iter().find(|x| x.name == n) {
+        match ExportedModel::variables().iter().find(|x| x.name == n) {
             Some(var) if var.causality == Causality::Parameter => {
                 let x = real_value(var, v).map_err(|m| err(&key, m))?;
                 scenario.reals.push((var.vr, x));
@@ -527,7 +527,7 @@ pub fn from_tree(
     }
     for (n, v) in &inputs {
         let key = format!("inputs.{n}");
-        let Some(var) = ExportedModel::VARIABLES
+        let Some(var) = ExportedModel::variables()
             .iter()
             .find(|x| x.name == n && x.causality == Causality::Input)
         else {
@@ -858,12 +858,12 @@ mod tests {
     fn closed_loop_step_sets_integers_and_reals() {
         let s = load("closed loop step", &[]).unwrap();
         assert_eq!(s.integers.len(), 2);
-        let e = ExportedModel::ENUM_VARIABLES;
+        let e = ExportedModel::enum_variables();
         let mode = e.iter().find(|v| v.name == "control.mode").unwrap();
         let supply = e.iter().find(|v| v.name == "supply.model").unwrap();
         assert!(s.integers.contains(&(mode.vr, 3)));
         assert!(s.integers.contains(&(supply.vr, 2)));
-        let y_ref = ExportedModel::VARIABLES
+        let y_ref = ExportedModel::variables()
             .iter()
             .find(|v| v.name == "y_ref")
             .unwrap();
@@ -978,7 +978,7 @@ mod tests {
 
     #[test]
     fn close_names_find_typos_and_missing_prefixes() {
-        let names: Vec<&str> = ExportedModel::VARIABLES.iter().map(|v| v.name).collect();
+        let names: Vec<&str> = ExportedModel::variables().iter().map(|v| v.name).collect();
         assert_eq!(close_names("F_c", &names)[0], "friction.F_c");
         assert_eq!(close_names("valve.xmax", &names)[0], "valve.x_max");
         assert_eq!(close_names("load.mass", &names)[0], "load.m");
@@ -1005,7 +1005,7 @@ mod tests {
         ];
         let s = load("open-loop-step", &set).unwrap();
         assert!(s.reals.iter().any(|&(_, v)| v == 200.0));
-        let mode = ExportedModel::ENUM_VARIABLES
+        let mode = ExportedModel::enum_variables()
             .iter()
             .find(|e| e.name == "control.mode")
             .unwrap();

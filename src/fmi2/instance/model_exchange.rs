@@ -235,7 +235,7 @@ impl<M: Model> Instance<M> {
         if let Some(k) = M::STATES.iter().position(|s| s.vr == vr) {
             return Some(Known::State(k));
         }
-        M::VARIABLES
+        M::variables()
             .get(vr as usize)
             .filter(|v| v.causality == Causality::Input)
             .map(|_| Known::Input(vr as usize))
@@ -243,7 +243,7 @@ impl<M: Model> Instance<M> {
 
     fn is_unknown(&self, vr: u32) -> bool {
         M::STATES.iter().any(|s| s.der_vr == vr)
-            || M::VARIABLES
+            || M::variables()
                 .get(vr as usize)
                 .is_some_and(|v| v.causality == Causality::Output)
     }
@@ -288,7 +288,7 @@ impl<M: Model> Instance<M> {
             ));
         }
         let n = M::STATES.len();
-        let (mut dx, mut d_reals) = (vec![0.0; n], vec![0.0; M::VARIABLES.len()]);
+        let (mut dx, mut d_reals) = (vec![0.0; n], vec![0.0; M::variables().len()]);
         for &(k, dv) in &seeds {
             // A known listed twice moves with the sum of its seeds (J is linear).
             match k {
@@ -297,7 +297,7 @@ impl<M: Model> Instance<M> {
             }
         }
         let result = self.evaluate(f, |m| {
-            let mut all = vec![0.0; M::VARIABLES.len()];
+            let mut all = vec![0.0; M::variables().len()];
             m.directional_derivative(&dx, &d_reals, &mut all);
             for (o, &vr) in dv_unknown.iter_mut().zip(unknowns) {
                 *o = all[vr as usize];
