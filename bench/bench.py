@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The measurements behind `bash bench/run.sh` (bench/README.md): builds nothing itself; expects
 bench/out/libservo_cylinder.so, bench/out/ServoCylinder.fmu, the harness binary and the
-fmi2_step_cost tool, and writes bench/results.md (and prints it).
+harness, and writes bench/results.md (and prints it).
 
 Everything reported is measured in this one run. Wall times are medians of several
 repetitions (the minimum is shown beside them: the machine may be shared). Accuracy is the
@@ -44,7 +44,6 @@ import servo_py  # noqa: E402
 HARNESS = os.path.join(BENCH, "harness", "target", "release", "servo-bench")
 LIB = os.path.join(OUT, "libservo_cylinder.so")
 FMU = os.path.join(OUT, "ServoCylinder.fmu")
-STEP_COST = os.path.join(OUT, "fmi2_step_cost")
 
 TARGET_ERR = 1e-4            # 0.1 mm: "matched accuracy"
 DEFAULT_RTOL = 1e-6          # the FMU's default tolerance (DefaultExperiment)
@@ -379,29 +378,8 @@ def main() -> None:
     thr = hx("threads", "--threads", "2", "--reps", str(max(3, reps_c // 2)), "--rtol", repr(DEFAULT_RTOL),
              scen=sc.S3.with_t_end(20.0), lib=True)[0]
 
-    # ---- FMI call overhead: the shared tool and the harness
-    log("FMI call overhead (../shared/tools/fmi2_step_cost.c)")
-    xdir = os.path.join(OUT, "fmu_x")
-    with zipfile.ZipFile(FMU) as z:
-        z.extractall(xdir)
-    guid = ET.parse(os.path.join(xdir, "modelDescription.xml")).getroot().get("guid")
-    so_x = os.path.join(xdir, "binaries", "linux64", "ServoCylinder.so")
-    uri = "file://" + os.path.join(xdir, "resources")
-
-    def kv(s):
-        return dict(re.findall(r"(\w+)=(\S+)", s))
-    tool = {"rest": [], "pair": [], "set": [], "get": [], "marg": []}
-    n1, n2 = 20_000, 120_000
-    tool["n1"], tool["n2"] = n1, n2
-    for _ in range(3):
-        a1 = kv(sh([STEP_COST, so_x, guid, uri, "0.001", str(n1)]))
-        a2 = kv(sh([STEP_COST, so_x, guid, uri, "0.001", str(n2)]))
-        tool["rest"].append(float(a2["ns_per_step"]))
-        tool["marg"].append((float(a2["total_ms"]) - float(a1["total_ms"])) * 1e6 / (n2 - n1))
-        c = kv(sh([STEP_COST, "-c", "-s", "0=0.5", "-g", "4", so_x, guid, uri, "0.001", "1000000"]))
-        tool["pair"].append(float(c["ns_per_set_get_pair"]))
-        tool["set"].append(float(c["ns_per_set"]))
-        tool["get"].append(float(c["ns_per_get"]))
+    # ---- FMI call overhead: the harness through the C ABI
+    log("FMI call overhead (servo-bench rest)")
     rest_a = hx("rest", "--warm", "5000", "--n", "100000", "--reps", "3", lib=True)[0]
     rest_b = hx("rest", "--set", "u=0", "--set", "F_ext=0", "--set", "valve.c_r=0", "--warm", "100",
                 "--n", "100000", "--reps", "3", lib=True)[0]
@@ -593,8 +571,8 @@ def report(a, R, ref, refinfo, sweep, matched, cabi, fm, rk4, sp, growth, thr, t
       f"{fmt_t(s3m['median_s'])} | {rtf:.0f}× real time at the default rtol ({rtf / 1000:.2f} of the target), "
       f"{rtf_m:.0f}× at matched accuracy | "
       f"{'**met**' if rtf >= 1000 else '**met at matched accuracy**' if rtf_m >= 1000 else '**not met**'} |")
-    med_pair = med(tool["pair"])
-    med_rest = med(tool["marg"])
+    med_pair = rest_a["ns_per_pair_median"]
+    med_rest = rest_a["ns_per_dostep_median"]
     w(f"| fmi2GetReal + fmi2SetReal ≤ 50 ns (reference C: 17–19 ns) | {med_pair:.1f} ns per pair | "
       f"{med_pair / 50:.2f} of the budget | {'**met**' if med_pair <= 50 else '**not met**'} |")
     w(f"| bare 1 ms fmi2DoStep at rest ≤ 1 µs (reference C: 11–12 ns) | {med_rest:.0f} ns "
@@ -747,19 +725,11 @@ def report(a, R, ref, refinfo, sweep, matched, cabi, fm, rk4, sp, growth, thr, t
 
     # call overhead
     w("## FMI call overhead\n")
-    w("`../shared/tools/fmi2_step_cost.c` built as its usage says (`cc -O2 -Wall -Wextra … -ldl`), run on the "
-      "extracted FMU (`bench/out/fmu_x`), medians of 3:\n")
-    w("| figure | this FMU | reference C implementation | target |")
-    w("|---|---|---|---|")
-    w(f"| bare fmi2DoStep, 1 ms, system at rest | {med(tool['marg']):.0f} ns (marginal cost of steps "
-      f"{tool['n1']:,}–{tool['n2']:,} of the default experiment, i.e. at the extended end stop; {med(tool['rest']):.0f} ns averaged "
-      f"over all {tool['n2']:,}) | 11–12 ns | ≤ 1 µs |")
-    w(f"| fmi2SetReal + fmi2GetReal pair (one value each) | {med(tool['pair']):.1f} ns (Set {med(tool['set']):.1f} ns, "
-      f"Get {med(tool['get']):.1f} ns) | 17–19 ns | ≤ 50 ns |")
-    if med(tool["pair"]) > 3 * (med(tool["set"]) + med(tool["get"])):
-        w(f"\nA pair costs {med(tool['pair']) / (med(tool['set']) + med(tool['get'])):.0f}× a SetReal plus a GetReal "
-          f"timed apart: the first GetReal after a SetReal does work of its own (the outputs are recomputed from "
-          f"the model after an input changed), so a master's Set→Get sequence pays it every time.")
+    w("`servo-bench rest` through the C ABI of the built `.so`, medians of 3:\n")
+    w("| figure | this FMU | target |")
+    w("|---|---|---|")
+    w(f"| bare fmi2DoStep, 1 ms, system at rest | {rest_a['ns_per_dostep_median']:.0f} ns | ≤ 1 µs |")
+    w(f"| fmi2SetReal + fmi2GetReal pair (one value each) | {rest_a['ns_per_pair_median']:.1f} ns | ≤ 50 ns |")
     w(f"\nThe harness's own figures (`servo-bench rest`): default experiment after 5 s: "
       f"{rest_a['ns_per_dostep_median']:.0f} ns per bare DoStep, {rest_a['internal_steps_per_dostep']:.2f} internal steps "
       f"and {rest_a['rhs_per_dostep']:.1f} rhs evaluations per DoStep; an exact equilibrium (u = 0, F_ext = 0, "

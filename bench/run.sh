@@ -30,9 +30,6 @@ harness=bench/harness/target/release/servo-bench
 #    otherwise the same three files zipped here (modelDescription.xml from the linked crate).
 "$harness" md --out "$out/modelDescription.xml" >/dev/null
 
-# 4. The shared FMI call-cost tool, built as its usage says.
-cc -O2 -Wall -Wextra -o "$out/fmi2_step_cost" ../shared/tools/fmi2_step_cost.c -ldl
-
 # 5. Python: target/venv (tests/all.sh) if it has the pinned packages, else bench/.venv.
 req=tests/python/requirements.txt
 pin() { grep -i "^$1==" "$req" | cut -d= -f3; }

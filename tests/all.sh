@@ -30,7 +30,7 @@ valgrind --error-exitcode=1 --leak-check=full --errors-for-leak-kinds=definite,i
     "$c_abi" --test-threads=1 whole_call misuse fmu_state all_34
 
 # Fuzzing: a short bounded libFuzzer run of random FMI call sequences through the C ABI
-# (the long campaign's figures are in the README).
+# (the long campaign's figures are in docs/reference.md).
 bash tests/fuzz.sh 20000
 
 # The third master and the C-signature check (tests/rust-master, its own package and lock file:

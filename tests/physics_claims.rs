@@ -1,5 +1,5 @@
-//! Seed claims checked on the whole model through the integrator (claim numbers of
-//! ../shared/reference/seed-models.md §2). Component-level claims (C4, C5, C6, C1 on the
+//! Seed claims checked on the whole model through the integrator (claim numbers as
+//! docs/model.md's References explain). Component-level claims (C4, C5, C6, C1 on the
 //! chamber law) are unit tests beside their components.
 
 mod common;

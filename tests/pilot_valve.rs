@@ -1,5 +1,5 @@
 //! Seed 002's pilot-operated proportional valve (claims C34–C38, C40, C41, C44–C47 of
-//! ../shared/reference/seed-models.md §2): the PWM drive and solenoid and the assembled valve
+//! docs/model.md, References): the PWM drive and solenoid and the assembled valve
 //! through the integrator, the other parts as functions.
 
 use servo_cylinder::components::valves::pilot_operated::{

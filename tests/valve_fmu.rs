@@ -1,4 +1,4 @@
-//! The valve family through the FMU (issue 3): each `valve.model` steps its command and settles
+//! The valve family through the FMU: each `valve.model` steps its command and settles
 //! where the member's static analysis says, the datasheet parameterisation reproduces the
 //! geometric valve and the rated-flow law, and an FMU state of the PWM-driven valve restores
 //! bit-identically. Run with `--nocapture` for the measured figures.

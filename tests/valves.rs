@@ -1,6 +1,6 @@
-//! The valve family (issue 3) standalone: datasheet parameterisation, the proportional
+//! The valve family standalone: datasheet parameterisation, the proportional
 //! valve's deadband, the physical solenoid valve (claims C13–C20 of
-//! ../shared/reference/seed-models.md §2) and the two-spool EHSV of seed 001 (C26–C31), each
+//! docs/model.md, References) and the two-spool EHSV of seed 001 (C26–C31), each
 //! driven through the Rosenbrock integrator at fixed port pressures.
 
 use servo_cylinder::components::orifice::Orifice;

@@ -1,4 +1,4 @@
-//! The valve family inside the servo model (issue 3): which member drives the cylinder, where
+//! The valve family inside the servo model: which member drives the cylinder, where
 //! its states sit in the model's state vector, and its discrete state in the FMU state blob.
 //!
 //! Every member is a [`ValveModel`](crate::components::valves::ValveModel) with `M` states of its own. They live in a fixed superset

@@ -1,5 +1,5 @@
 """Closed-loop position step of a 1 m stroke cylinder fed by a fixed pump with a relief valve
-(the benchmark "position servo": issue 6's scenario 2), through fmpy and libcosim.
+(the benchmark's closed-loop position servo, S2), through fmpy and libcosim.
 
 The PI controller inside the FMU turns the position error into a spool demand; the step
 0.2 -> 0.7 m saturates the valve, drives the piston to ~10 m/s, makes both chambers cavitate

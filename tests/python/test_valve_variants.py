@@ -1,4 +1,4 @@
-"""The valve-model variant FMUs (issue 3): ServoCylinder_<Variant>.fmu beside ServoCylinder.fmu,
+"""The valve-model variant FMUs: ServoCylinder_<Variant>.fmu beside ServoCylinder.fmu,
 packaged by `cargo fmu` from the same binary.
 
 Each variant: passes fmpy.validate_fmu; lists only its valve's parameters (and not valve.model,

@@ -51,7 +51,7 @@ usage:
   cargo fmu list                  list the shipped scenarios
   cargo fmu show NAME             print a shipped scenario's TOML (a start for your own file)
   cargo fmu doc [--out FILE]      write the FMU's documentation/index.html (default: stdout)
-  cargo fmu --variables-md        print the README's variable table
+  cargo fmu --variables-md        print the variable table of docs/variables.md
   cargo fmu variables             print every declared variable as JSON (name, value reference,
                                   unit, start, range, description, enumeration items)
   cargo fmu model-description     write each FMU's modelDescription.xml into modelDescription/

@@ -1,4 +1,4 @@
-//! The valve family (issue 3): from the ideal servovalve the model uses today to physical
+//! The valve family: from the ideal servovalve the model uses today to physical
 //! valves with their own dynamics, all behind one shape so the servo model can swap them.
 //!
 //! - [`datasheet`]: rated flow, rated drop, bandwidth and null leakage of a servovalve
