@@ -177,7 +177,7 @@ fn default_experiment_keeps_its_csv_columns_and_draws_a_png() {
     assert_eq!(c.header, expected_header(&[]));
     assert_eq!(c.col("time").len(), 2001);
     finite_and_positive_pressures(&c);
-    // The README's story: the piston ends at the extended stop, chamber A at supply.
+    // The default experiment's story: the piston ends at the extended stop, chamber A at supply.
     assert!((c.at("y", 2.0) - 0.3).abs() < 1e-12);
     assert!((c.at("p_A", 2.0) - 21e6).abs() < 0.01e6);
     check_png(&d.join("default.png"));
