@@ -1208,7 +1208,7 @@ fn a_do_step_of_up_to_1e12_s_is_ok_at_rest_and_a_discard_at_the_work_bound_other
     let fmu = Fmu::load();
     let pilot = M::variants()
         .iter()
-        .find(|v| v.model_name == "ServoCylinder_PilotOperated")
+        .find(|v| v.decl.model_name == "ServoCylinder_PilotOperated")
         .expect("the pilot-operated variant")
         .token;
     for h in [1e4, 1e6, 1e12] {

@@ -212,7 +212,7 @@ fn every_fmus_default_experiment_stays_well_within_the_do_step_work_bound() {
     fmus.extend(
         M::variants()
             .iter()
-            .map(|v| (v.model_name, v.token, v.stop_time)),
+            .map(|v| (v.decl.model_name, v.token, v.decl.experiment.stop_time)),
     );
     for (name, token, stop) in fmus {
         // In fmpy's default 500 output steps, and in one step.

@@ -15,7 +15,11 @@ use servo_cylinder::ExportedModel as M;
 
 fn all_fmus() -> Vec<(&'static str, Option<&'static VariantDecl>)> {
     std::iter::once((variables::MODEL_NAME, None))
-        .chain(M::variants().iter().map(|v| (v.model_name, Some(&v.decl))))
+        .chain(
+            M::variants()
+                .iter()
+                .map(|v| (v.decl.model_name, Some(&v.decl))),
+        )
         .collect()
 }
 
@@ -76,7 +80,7 @@ fn packaged_model_descriptions_read_back_as_declared() {
             Some(d) => {
                 M::variants()
                     .iter()
-                    .find(|v| v.model_name == d.model_name)
+                    .find(|v| v.decl.model_name == d.model_name)
                     .unwrap()
                     .token
             }

@@ -281,7 +281,7 @@ fn a_variant_guid_presets_its_valve_model() {
         .find(|e| e.name == "valve.model")
         .expect("valve.model")
         .vr;
-    let names: Vec<_> = M::variants().iter().map(|v| v.model_name).collect();
+    let names: Vec<_> = M::variants().iter().map(|v| v.decl.model_name).collect();
     assert_eq!(
         names,
         [
@@ -303,7 +303,7 @@ fn a_variant_guid_presets_its_valve_model() {
         assert_eq!(inst.enter_initialization_mode(), Status::Ok);
         let mut k = [0];
         assert_eq!(inst.get_integer(&[valve_model], &mut k), Status::Ok);
-        assert_eq!(k[0], item, "{}", v.model_name);
+        assert_eq!(k[0], item, "{}", v.decl.model_name);
         let md = servo_cylinder::model::variables::model_description(Some(&v.decl)).unwrap();
         assert_eq!(md.guid, v.token.as_str());
         assert!(md

@@ -171,13 +171,11 @@ pub enum Interface {
 /// at fmi2Instantiate.
 #[derive(Clone, Copy, Debug)]
 pub struct Variant {
+    /// Its name, default experiment and the variables it leaves out, as declared.
     pub decl: VariantDecl,
-    pub model_name: &'static str,
     pub token: Guid,
     /// (Integer value reference, value) set at instantiation.
     pub enums: [(u32, i32); 1],
-    /// Its DefaultExperiment's stop time \[s\].
-    pub stop_time: f64,
 }
 
 /// One Enumeration parameter (an FMI Integer): values 1..=items.len().

@@ -308,12 +308,7 @@ impl Params {
     /// The parameters from the variables' values (Reals and enumerations by value reference),
     /// completed and checked.
     pub fn from_values(reals: &[f64], enums: &[i32]) -> Result<Self, String> {
-        let mut p = Params {
-            solenoid: SolenoidValve::default(),
-            ehsv: Ehsv::default(),
-            pilot: PilotOperatedValve::default(),
-            ..Params::default()
-        };
+        let mut p = Params::default();
         for (vr, &v) in reals.iter().enumerate() {
             p.set_real(vr as u32, v);
         }

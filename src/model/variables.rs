@@ -272,10 +272,8 @@ fn variant(d: &'static VariantDecl) -> Variant {
         });
     Variant {
         decl: *d,
-        model_name: d.model_name,
         token: token_of(Some(d)),
         enums: [(e.vr, item as i32 + 1)],
-        stop_time: d.experiment.stop_time,
     }
 }
 

@@ -351,18 +351,18 @@ mod tests {
         for v in ExportedModel::variants().iter() {
             let md = servo_cylinder::model::variables::model_description(Some(&v.decl)).unwrap();
             let html = index_html(&md);
-            assert!(html.contains(&format!("<h1>{}</h1>", v.model_name)));
+            assert!(html.contains(&format!("<h1>{}</h1>", v.decl.model_name)));
             let declared = md.model_variables.variables.len();
             assert!(
                 declared < ExportedModel::variables().len(),
                 "{}",
-                v.model_name
+                v.decl.model_name
             );
             assert_eq!(
                 html.matches("<tr id=\"var-").count(),
                 declared,
                 "{}",
-                v.model_name
+                v.decl.model_name
             );
             for name in ExportedModel::variables()
                 .iter()
@@ -370,7 +370,7 @@ mod tests {
                 .chain(ExportedModel::enum_variables().iter().map(|e| e.name))
             {
                 let row = html.contains(&format!("<tr id=\"{}\">", row_id(name)));
-                assert_eq!(row, declares(&md, name), "{}: {name}", v.model_name);
+                assert_eq!(row, declares(&md, name), "{}: {name}", v.decl.model_name);
             }
         }
     }

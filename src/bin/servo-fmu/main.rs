@@ -137,9 +137,12 @@ fn package(release_dir: &Path, fmu_dir: &Path) -> Result<Vec<PathBuf>, String> {
 /// The model descriptions of the full FMU and of each variant, built from the declarations.
 fn model_descriptions() -> Result<Vec<(&'static str, Fmi2ModelDescription)>, String> {
     let full = std::iter::once((variables::MODEL_NAME, variables::model_description(None)));
-    let variants = ExportedModel::variants()
-        .iter()
-        .map(|v| (v.model_name, variables::model_description(Some(&v.decl))));
+    let variants = ExportedModel::variants().iter().map(|v| {
+        (
+            v.decl.model_name,
+            variables::model_description(Some(&v.decl)),
+        )
+    });
     full.chain(variants)
         .map(|(name, md)| md.map(|md| (name, md)))
         .collect()
